@@ -53,7 +53,8 @@ class Solid2D:
                  damping=0.0, gravity=9.80665, av_alpha=0.0, av_beta=0.0, art_stress=0.0,
                  lap_alpha=0.0, momentum="symmetric",
                  capture=False, capture_eps=0.5, motion_acc=None, motion_dt=0.01, dp=1.0,
-                 probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0):
+                 probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
+                 ghosts=None):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -145,11 +146,54 @@ class Solid2D:
         self.disp2 = ti.field(float, shape=())
         self._need_bin = True
         self.n_bins = 0
+        self._setup_ghosts(ghosts)
         if grid.builds == 0:
             grid.build(ps.x)
         self._geometry()
 
     # ------------------------------------------------------------------ set-up
+    def _setup_ghosts(self, ghosts):
+        """Mirror (ghost) particles: the last ``len(src)`` particles of the set, each the image of
+        a real particle ``src`` across a wall; their velocity, stress and correction matrix are
+        copied from it every step (see :func:`wall_ghosts`), so a real particle next to the wall
+        sees a full neighbourhood. Fixed particles only."""
+        self.n_ghost = 0 if ghosts is None else len(ghosts["src"])
+        self.n_own = self.n - self.n_ghost
+        ng = max(1, self.n_ghost)
+        self.g_src = ti.field(ti.i32, shape=ng)
+        self.g_vsign = ti.Vector.field(2, float, shape=ng)
+        self.g_ssign = ti.Matrix.field(3, 3, float, shape=ng)
+        self.g_refl = ti.Vector.field(2, float, shape=ng)
+        if not self.n_ghost:
+            return
+        if self.lagrangian:
+            from .errors import ConfigError
+            raise ConfigError("ghost particles are for fixed-particle (Case 3) solids only")
+        src = np.asarray(ghosts["src"], np.int32)
+        if src.min() < 0 or src.max() >= self.n_own:
+            raise ValueError("ghost sources must be real particles (indices < n - n_ghost)")
+        dt_ = self.ps.rho.to_numpy().dtype
+        self.g_src.from_numpy(src)
+        self.g_vsign.from_numpy(np.asarray(ghosts["vsign"], float).astype(dt_))
+        self.g_ssign.from_numpy(np.asarray(ghosts["ssign"], float).astype(dt_))
+        self.g_refl.from_numpy(np.asarray(ghosts["refl"], float).astype(dt_))
+
+    @ti.kernel
+    def _ghost_v(self):
+        for g in range(self.n_ghost):
+            self.ps.v[self.n_own + g] = self.g_vsign[g] * self.ps.v[self.g_src[g]]
+
+    @ti.kernel
+    def _ghost_stress(self):
+        """sigma_g = sigma0_g + S (sigma_s - sigma0_s) (S: the wall's parity of each
+        component, sigma0: the geostatic start at each one's own depth), L_g = R L_s R, and P_g."""
+        for g in range(self.n_ghost):
+            i, s = self.n_own + g, self.g_src[g]
+            self.sigma[i] = self.sigma0[i] + self.g_ssign[g] * (self.sigma[s] - self.sigma0[s])
+            r = self.g_refl[g]
+            self.L[i] = r.outer_product(r) * self.L[s]
+            self.finish_stress(i)
+
     def set_stress(self, s3: np.ndarray):
         a = np.asarray(s3).astype(self.ps.rho.to_numpy().dtype)
         self.sigma.from_numpy(a)
@@ -179,8 +223,11 @@ class Solid2D:
 
     @ti.func
     def is_free(self, i):
-        return (self.ps.flags[i] & (FLAG_STRESS_FREE | FLAG_BOUNDARY)) != 0 and \
-            (self.ps.flags[i] & (FLAG_FIXED | FLAG_ROLLER_X | FLAG_ROLLER_Y)) == 0
+        # a scene's free surface (corners on a roller side included: its at-rest pressure is 0
+        # at the surface); a captured boundary particle only where nothing is prescribed
+        fl = self.ps.flags[i]
+        return (fl & FLAG_STRESS_FREE) != 0 or ((fl & FLAG_BOUNDARY) != 0 and
+                                                (fl & (FLAG_FIXED | FLAG_ROLLER_X | FLAG_ROLLER_Y)) == 0)
 
     @ti.func
     def assign_boundary_stress(self, i):
@@ -291,6 +338,8 @@ class Solid2D:
         gravity (no input) on particles with |psi| h > threshold (see :meth:`_equilibrate`).
         Returns how many particles got one."""
         self._pass1(0.0, False, False, False)
+        if self.n_ghost:
+            self._ghost_stress()
         return int(self._equilibrate(threshold))
 
     @ti.kernel
@@ -301,7 +350,7 @@ class Solid2D:
         the at-rest tractions of the ground beyond the cut (sides) and the operator's boundary
         error (surface). Returns how many particles got one."""
         cnt = 0
-        for i in range(self.n):
+        for i in range(self.n_own):
             self.f_eq[i] = ti.Vector.zero(float, 2)
             if self.psi[i].norm() * self.h > threshold:
                 a = self.stress_force(i) / self.ps.rho[i] + ti.Vector([0.0, -self.gravity])
@@ -341,7 +390,7 @@ class Solid2D:
         if ti.static(rebuild):
             self.ops.n_fallback[None] = 0
         s2max = self.grid.support * self.grid.support
-        for i in range(self.n):
+        for i in range(self.n_own):
             xi, vi = self.ps.x[i], self.ps.v[i]
             Gv = ti.Matrix.zero(float, 2, 2)        # sum_j V_j (v_j - v_i) (x) grad_i W_ij
             if ti.static(self.lagrangian and rebuild):
@@ -390,7 +439,7 @@ class Solid2D:
         squared displacement since the last binning (lagrangian; 0 otherwise)."""
         ag = self.ground_acc(t)
         self.disp2[None] = 0.0
-        for i in range(self.n):
+        for i in range(self.n_own):
             f = self.stress_self(i)
             extra = ti.Vector.zero(float, 2)
             for k in range(self.grid.count[i]):
@@ -418,7 +467,7 @@ class Solid2D:
                     extra += self.ps.mass[j] * f4 * ((self.rstress[i] + self.rstress[j]) @ dwk)
             self.acc[i] = f / self.ps.rho[i] + ti.Vector([-ag, -self.gravity]) \
                 - self.damping_f[None] * self.ps.v[i] + self.f_eq[i] + extra
-        for i in range(self.n):
+        for i in range(self.n_own):
             fl = self.ps.flags[i]
             v = self.ps.v[i] + dt * self.acc[i]
             if fl & FLAG_FIXED:
@@ -462,10 +511,14 @@ class Solid2D:
         if self.stress_hook is not None:
             self.stress_hook()
             self._refresh()
+        if self.n_ghost:
+            self._ghost_stress()
         self.step_count += 1
         rec = self.recording and self.step_count % self.record_every == 0 and \
             self.step_count // self.record_every < self.n_records
         d2 = self._pass2(self.t, dt, int(rec), self.step_count // self.record_every if rec else 0)
+        if self.n_ghost:
+            self._ghost_v()
         if self.lagrangian:
             # a pair within 2h now was within 2h + skin at the binning if nobody moved skin/2
             self._need_bin = d2 >= (0.45 * self.skin) ** 2
@@ -511,7 +564,10 @@ class Solid2D:
     # ------------------------------------------------------------------ state out
     def snapshot(self) -> dict:
         """The state in the original particle order (whatever :meth:`sort_by_cell` did)."""
-        pa = self.particle_array
+        m = self.n_own
+
+        def pa(f):
+            return self.particle_array(f)[:m]
         x = pa(self.ps.x)
         s = pa(self.sigma)
         out = dict(x=x, v=pa(self.ps.v), stress=s[:, :2, :2], stress_zz=s[:, 2, 2],
@@ -536,3 +592,76 @@ def geostatic_stress(depth: np.ndarray, rho: np.ndarray, nu: np.ndarray, g: floa
     s[:, 0, 0] = k0 * sv
     s[:, 2, 2] = k0 * sv
     return s
+
+
+def wall_ghosts(x: np.ndarray, walls, support: float):
+    """Mirror particles for straight walls through a particle lattice.
+
+    ``x`` (N, 2): the real particles, some of them on the walls; ``walls``: a list of
+    ``(axis, position, kind)`` with axis 0 (a vertical wall x = position) or 1 (horizontal) and
+    kind one of
+
+    - ``"roller"`` (the paper's side: tangential velocity fixed, normal free): the antisymmetric
+      image, v_n even and v_t odd, the normal stresses odd and the shear stress even about the
+      at-rest state;
+    - ``"clamped"`` (a fixed base): v odd, the stress even about the at-rest state (which goes
+      on growing with depth below the base);
+    - ``"free"`` (a traction-free surface): v even, sigma_nn and sigma_nt odd, sigma_tt and
+      sigma_zz even (so the traction vanishes on the wall).
+
+    The real particle at distance d inside a wall gets an image at d outside it, for
+    0 < d < support; images of images fill the corners (the parities multiply). Returns
+    ``(x_ghost, dict(src=, vsign=, ssign=, s0sign=, refl=))`` for :class:`Solid2D`'s ``ghosts``,
+    or ``(empty, None)``. ``s0sign`` (N_g, 3, 3) is the parity of the at-rest stress across the
+    free walls only: a ghost's at-rest stress is ``s0sign * sigma0(src)`` except below a
+    clamped base, where it is the at-rest stress at its own depth (see :func:`ghost_stress0`).
+    """
+    x = np.asarray(x, float)
+    tol = 1e-9 * max(1.0, np.abs(x).max())
+    # kind: (v_n, v_t, [sigma_nn, sigma_tt, sigma_zz], sigma_nt)
+    par = {"roller": (1.0, -1.0, (-1.0, -1.0, -1.0), 1.0),
+           "clamped": (-1.0, -1.0, (1.0, 1.0, 1.0), 1.0),
+           "free": (1.0, 1.0, (-1.0, 1.0, 1.0), -1.0)}
+    items = [dict(x=x[i].copy(), src=i, v=np.ones(2), s=np.ones((3, 3)), s0=np.ones((3, 3)),
+                  r=np.ones(2), deep=False) for i in range(len(x))]
+    for axis, pos, kind in walls:
+        if kind not in par:
+            raise ValueError(f"wall kind must be roller, clamped or free, got {kind!r}")
+        vn, vt, (snn, stt, szz), snt = par[kind]
+        sign = np.ones((3, 3))
+        sign[axis, axis], sign[1 - axis, 1 - axis], sign[2, 2] = snn, stt, szz
+        sign[0, 1] = sign[1, 0] = snt
+        inside = np.sign(np.median(x[:, axis]) - pos)
+        new = []
+        for it in items:
+            d = (it["x"][axis] - pos) * inside
+            if tol < d < support - tol:
+                g = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in it.items()}
+                g["x"][axis] = pos - (it["x"][axis] - pos)
+                g["v"][axis] *= vn
+                g["v"][1 - axis] *= vt
+                g["s"] = g["s"] * sign
+                if kind == "free":
+                    g["s0"] = g["s0"] * sign
+                g["deep"] = g["deep"] or kind == "clamped"
+                g["r"][axis] *= -1.0
+                new.append(g)
+        items += new
+    ghosts = items[len(x):]
+    if not ghosts:
+        return np.zeros((0, 2)), None
+    return (np.array([g["x"] for g in ghosts]),
+            dict(src=np.array([g["src"] for g in ghosts], np.int32),
+                 vsign=np.array([g["v"] for g in ghosts]), ssign=np.array([g["s"] for g in ghosts]),
+                 s0sign=np.array([g["s0"] for g in ghosts]),
+                 deep=np.array([g["deep"] for g in ghosts]),
+                 refl=np.array([g["r"] for g in ghosts])))
+
+
+def ghost_stress0(s0_real: np.ndarray, s0_own: np.ndarray, ghosts: dict) -> np.ndarray:
+    """The at-rest stress of ``wall_ghosts``' images: ``s0sign * sigma0(src)``, or below a
+    clamped base ``s0_own`` (the at-rest stress at the image's own depth)."""
+    s0 = ghosts["s0sign"] * s0_real[ghosts["src"]]
+    deep = ghosts["deep"]
+    s0[deep] = s0_own[deep]
+    return s0

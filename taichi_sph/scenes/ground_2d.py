@@ -6,6 +6,18 @@ body force), side columns with vertical velocity fixed and horizontal free (the 
 the top row stress-free, viscous damping -c v (c = 0.2 1/s), geostatic initial stress. Probe ``B``
 is the surface particle at mid-width (the paper's Point B).
 
+Boundaries (``boundary``). ``mirror`` (default): image particles within one support beyond each
+wall, copied every step from the real particle they mirror (``solver2d.wall_ghosts``): across a
+roller side the antisymmetric image (the horizontal velocity and the shear stress even, the
+vertical velocity and the normal stresses odd about the at-rest state: the side of a laterally
+repeating ground under horizontal shaking), below the base the velocity odd, above the surface
+the traction odd. Every real particle then has a full kernel support, a laterally uniform
+ground stays exactly uniform, and the paper's difference form of the momentum equation
+(eq. 2.10 on the stress) is stable at kh = 2.0, 2.5 and 2.9 without any viscosity. ``paper``:
+the truncated supports with the boundary values assigned on the boundary particles alone;
+there the difference form has growing boundary modes and the energy-dual symmetric form is used,
+but the side columns see half a kernel and ring (see benchmarks/README.md, Case 3).
+
 Note on kh: the paper writes "kh = 1.25 dp" for this case. Under its own convention (kh = support
 radius / dp) that would leave a particle about four neighbours, so it is read as h = 1.25 dp,
 i.e. kh = 2.5, the default here.
@@ -37,18 +49,30 @@ def build(cfg: Ground2DConfig, motion):
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
     from ..particles import FLAG_FIXED, FLAG_ROLLER_Y, FLAG_STRESS_FREE, ParticleState
-    from ..solver2d import Solid2D, geostatic_stress, stable_dt
+    from ..solver2d import Solid2D, geostatic_stress, ghost_stress0, stable_dt, wall_ghosts
 
     x, nx, ny = lattice(cfg)
-    n = len(x)
+    n_real = len(x)
     eps = 1e-9
-    flags = np.zeros(n, np.int32)
+    flags = np.zeros(n_real, np.int32)
     bottom = x[:, 1] < eps
     top = x[:, 1] > cfg.height - eps
     side = (x[:, 0] < eps) | (x[:, 0] > cfg.width - eps)
     flags[top] |= FLAG_STRESS_FREE
     flags[side] |= FLAG_ROLLER_Y
     flags[bottom] = FLAG_FIXED
+    walls = []
+    if cfg.boundary == "mirror":
+        walls = [(0, 0.0, "roller"), (0, cfg.width, "roller"), (1, 0.0, "clamped"),
+                 (1, cfg.height, "free")]
+    ghosts = None
+    if walls:
+        xg, ghosts = wall_ghosts(x, walls, cfg.kh * cfg.dp)
+        gflags = flags[ghosts["src"]] & FLAG_STRESS_FREE
+        x = np.concatenate([x, xg])
+        flags = np.concatenate([flags, gflags])
+    n = len(x)
+    top = x[:, 1] > cfg.height - eps
     ps = ParticleState(2, n, with_stress=False)
     ps.from_numpy(x=x, mass=np.full(n, cfg.density * cfg.dp ** 2), rho=np.full(n, cfg.density),
                   flags=flags)
@@ -72,14 +96,24 @@ def build(cfg: Ground2DConfig, motion):
                      damping=cfg.damping, gravity=cfg.gravity, av_alpha=cfg.viscosity_alpha,
                      av_beta=cfg.viscosity_beta, motion_acc=motion.acc, motion_dt=motion.dt,
                      dp=cfg.dp, probes={"B": probe_b}, record_every=rec_every,
-                     n_records=n_steps // rec_every + 1)
+                     n_records=n_steps // rec_every + 1, ghosts=ghosts,
+                     momentum=momentum_of(cfg), lap_alpha=cfg.laplacian_alpha)
     if cfg.geostatic:
-        solver.set_stress(geostatic_stress(cfg.height - x[:, 1], np.full(n, cfg.density),
-                                           np.full(n, cfg.nu), cfg.gravity))
+        s0 = geostatic_stress(cfg.height - x[:, 1], np.full(n, cfg.density),
+                              np.full(n, cfg.nu), cfg.gravity)
+        if ghosts is not None:
+            s0[n_real:] = ghost_stress0(s0[:n_real], s0[n_real:], ghosts)
+        solver.set_stress(s0)
         solver.equilibrate(-1.0)   # every particle (interior ones get ~0, see tests)
     solver.remember_x0()
-    return dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, dt=dt, n_steps=n_steps,
-                rec_every=rec_every, probe_b=probe_b, t_end=t_end, n=n, vp=el["vp"])
+    return dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x[:n_real], dt=dt, n_steps=n_steps,
+                rec_every=rec_every, probe_b=probe_b, t_end=t_end, n=n_real, vp=el["vp"])
+
+
+def momentum_of(cfg: Ground2DConfig) -> str:
+    if cfg.momentum != "auto":
+        return cfg.momentum
+    return "difference" if cfg.boundary == "mirror" else "symmetric"
 
 
 def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False, motion=None):
@@ -200,6 +234,10 @@ def parser():
     p.add_argument("--cfl", type=float, default=d.cfl)
     p.add_argument("--frame-dt", type=float, default=d.frame_dt)
     p.add_argument("--viscosity", type=float, default=d.viscosity_alpha, help="artificial viscosity alpha")
+    p.add_argument("--boundary", default=d.boundary, help="mirror (image particles) or paper")
+    p.add_argument("--momentum", default=d.momentum, help="auto, difference or symmetric")
+    p.add_argument("--laplacian", type=float, default=d.laplacian_alpha,
+                   help="Laplacian viscosity alpha (nu = alpha c h)")
     add_backend_args(p, "renders/ground_2d")
     return p
 
@@ -210,7 +248,8 @@ def _main(argv=None):
                          cohesion=a.cohesion, damping=a.damping, nu=a.nu, vs=a.vs, motion=a.motion,
                          motion_format=a.motion_format, motion_units=a.motion_units,
                          motion_dt=a.motion_dt, pga=a.pga, t_end=a.t_end, cfl=a.cfl,
-                         frame_dt=a.frame_dt, viscosity_alpha=a.viscosity)
+                         frame_dt=a.frame_dt, viscosity_alpha=a.viscosity, boundary=a.boundary,
+                         momentum=a.momentum, laplacian_alpha=a.laplacian)
     opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=a.out,
                       progress=not a.no_progress)
     res = run(cfg, opts)
