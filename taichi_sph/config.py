@@ -222,14 +222,12 @@ class Ground2DConfig(_Config):
     (None = the whole record); cfl: dt over dp / Vp; frame_dt: frame interval [s];
     viscosity_alpha, viscosity_beta: Monaghan artificial viscosity (0 = off); geostatic: start
     from the geostatic stress (sigma_h = K0 sigma_v, K0 = nu / (1 - nu)).
-    boundary: ``mirror`` (default: image particles beyond every wall carry the boundary
-    conditions, so each real particle has a full kernel support: antisymmetric images across
-    the roller sides, odd velocity below the fixed base, odd traction above the free surface)
-    or ``paper`` (the paper's truncated supports with the values assigned on the boundary
-    particles only); momentum: ``difference`` (the paper's eq. 2.10 applied to the stress),
-    ``symmetric`` (the energy-dual form, stable with truncated supports) or ``auto``
-    (difference with mirror, symmetric with paper); laplacian_alpha: Laplacian viscosity
-    nu = alpha c h (0 = off).
+    boundary: ``mirror`` (default: antisymmetric image particles beyond the roller sides, so the
+    side columns have a full kernel support) or ``paper`` (truncated supports, the values
+    assigned on the boundary particles only); momentum: ``difference`` (the paper's eq. 2.10
+    applied to the stress), ``symmetric`` (the energy-dual form, stable with truncated supports)
+    or ``auto`` (difference with mirror, symmetric with paper); laplacian_alpha: Laplacian
+    viscosity nu = alpha c h (None: 0.01 with mirror, 0 with paper).
     """
     method: str = "cspm"
     dp: float = 0.5
@@ -257,7 +255,7 @@ class Ground2DConfig(_Config):
     geostatic: bool = True
     boundary: str = "mirror"
     momentum: str = "auto"
-    laplacian_alpha: float = 0.0
+    laplacian_alpha: float | None = None
 
     def __post_init__(self):
         _choice("method", self.method, METHODS)
@@ -265,7 +263,8 @@ class Ground2DConfig(_Config):
         _in_range("kh", self.kh, 1.0, 4.0)
         _choice("boundary", self.boundary, ("mirror", "paper"))
         _choice("momentum", self.momentum, ("auto", "difference", "symmetric"))
-        _nonneg("laplacian_alpha", self.laplacian_alpha)
+        if self.laplacian_alpha is not None:
+            _nonneg("laplacian_alpha", self.laplacian_alpha)
         for name in ("width", "height", "vs", "density", "frame_dt"):
             _positive(name, getattr(self, name))
         _in_range("nu", self.nu, 0.0, 0.5, hi_open=True)

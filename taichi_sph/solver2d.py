@@ -595,73 +595,40 @@ def geostatic_stress(depth: np.ndarray, rho: np.ndarray, nu: np.ndarray, g: floa
 
 
 def wall_ghosts(x: np.ndarray, walls, support: float):
-    """Mirror particles for straight walls through a particle lattice.
+    """Image particles beyond the roller sides of a particle lattice (the paper's side boundary:
+    vertical velocity fixed, horizontal free).
 
     ``x`` (N, 2): the real particles, some of them on the walls; ``walls``: a list of
-    ``(axis, position, kind)`` with axis 0 (a vertical wall x = position) or 1 (horizontal) and
-    kind one of
-
-    - ``"roller"`` (the paper's side: tangential velocity fixed, normal free): the antisymmetric
-      image, v_n even and v_t odd, the normal stresses odd and the shear stress even about the
-      at-rest state;
-    - ``"clamped"`` (a fixed base): v odd, the stress even about the at-rest state (which goes
-      on growing with depth below the base);
-    - ``"free"`` (a traction-free surface): v even, sigma_nn and sigma_nt odd, sigma_tt and
-      sigma_zz even (so the traction vanishes on the wall).
-
-    The real particle at distance d inside a wall gets an image at d outside it, for
-    0 < d < support; images of images fill the corners (the parities multiply). Returns
-    ``(x_ghost, dict(src=, vsign=, ssign=, s0sign=, refl=))`` for :class:`Solid2D`'s ``ghosts``,
-    or ``(empty, None)``. ``s0sign`` (N_g, 3, 3) is the parity of the at-rest stress across the
-    free walls only: a ghost's at-rest stress is ``s0sign * sigma0(src)`` except below a
-    clamped base, where it is the at-rest stress at its own depth (see :func:`ghost_stress0`).
+    ``(axis, position)``, axis 0 for a vertical wall x = position (1 for a horizontal one). The
+    real particle at distance d inside a wall gets an image at d outside it, for 0 < d < support:
+    the antisymmetric image, i.e. the side of a laterally repeating ground under horizontal
+    shaking: the normal velocity and the shear stress even, the tangential velocity and the
+    normal stresses odd about the at-rest state (``sigma_g = sigma0_g + S (sigma_s - sigma0_s)``
+    with sigma0 at each one's own depth; the correction matrix reflected). This is an exact
+    symmetry of the linear equations, so the real particles move as the repeated ground would.
+    (Images of a fixed base or a free surface in the same way are not a symmetry of them and
+    were measured to grow, so those walls keep their truncated supports.) Returns
+    ``(x_ghost, dict(src=, vsign=, ssign=, refl=))`` for :class:`Solid2D`'s ``ghosts``, or
+    ``(empty, None)``.
     """
     x = np.asarray(x, float)
     tol = 1e-9 * max(1.0, np.abs(x).max())
-    # kind: (v_n, v_t, [sigma_nn, sigma_tt, sigma_zz], sigma_nt)
-    par = {"roller": (1.0, -1.0, (-1.0, -1.0, -1.0), 1.0),
-           "clamped": (-1.0, -1.0, (1.0, 1.0, 1.0), 1.0),
-           "free": (1.0, 1.0, (-1.0, 1.0, 1.0), -1.0)}
-    items = [dict(x=x[i].copy(), src=i, v=np.ones(2), s=np.ones((3, 3)), s0=np.ones((3, 3)),
-                  r=np.ones(2), deep=False) for i in range(len(x))]
-    for axis, pos, kind in walls:
-        if kind not in par:
-            raise ValueError(f"wall kind must be roller, clamped or free, got {kind!r}")
-        vn, vt, (snn, stt, szz), snt = par[kind]
-        sign = np.ones((3, 3))
-        sign[axis, axis], sign[1 - axis, 1 - axis], sign[2, 2] = snn, stt, szz
-        sign[0, 1] = sign[1, 0] = snt
+    pos_g, src, vs, ss, rf = [], [], [], [], []
+    for axis, pos in walls:
+        if axis not in (0, 1):
+            raise ValueError(f"wall axis must be 0 or 1, got {axis!r}")
         inside = np.sign(np.median(x[:, axis]) - pos)
-        new = []
-        for it in items:
-            d = (it["x"][axis] - pos) * inside
-            if tol < d < support - tol:
-                g = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in it.items()}
-                g["x"][axis] = pos - (it["x"][axis] - pos)
-                g["v"][axis] *= vn
-                g["v"][1 - axis] *= vt
-                g["s"] = g["s"] * sign
-                if kind == "free":
-                    g["s0"] = g["s0"] * sign
-                g["deep"] = g["deep"] or kind == "clamped"
-                g["r"][axis] *= -1.0
-                new.append(g)
-        items += new
-    ghosts = items[len(x):]
-    if not ghosts:
+        d = (x[:, axis] - pos) * inside
+        for i in np.flatnonzero((d > tol) & (d < support - tol)):
+            xg = x[i].copy()
+            xg[axis] = 2.0 * pos - x[i, axis]
+            v = np.ones(2)
+            v[1 - axis] = -1.0                     # tangential velocity odd
+            sign = -np.eye(3) + (1.0 - np.eye(3))  # normal stresses odd, shear even
+            r = np.ones(2)
+            r[axis] = -1.0
+            pos_g.append(xg), src.append(i), vs.append(v), ss.append(sign), rf.append(r)
+    if not pos_g:
         return np.zeros((0, 2)), None
-    return (np.array([g["x"] for g in ghosts]),
-            dict(src=np.array([g["src"] for g in ghosts], np.int32),
-                 vsign=np.array([g["v"] for g in ghosts]), ssign=np.array([g["s"] for g in ghosts]),
-                 s0sign=np.array([g["s0"] for g in ghosts]),
-                 deep=np.array([g["deep"] for g in ghosts]),
-                 refl=np.array([g["r"] for g in ghosts])))
-
-
-def ghost_stress0(s0_real: np.ndarray, s0_own: np.ndarray, ghosts: dict) -> np.ndarray:
-    """The at-rest stress of ``wall_ghosts``' images: ``s0sign * sigma0(src)``, or below a
-    clamped base ``s0_own`` (the at-rest stress at the image's own depth)."""
-    s0 = ghosts["s0sign"] * s0_real[ghosts["src"]]
-    deep = ghosts["deep"]
-    s0[deep] = s0_own[deep]
-    return s0
+    return np.array(pos_g), dict(src=np.array(src, np.int32), vsign=np.array(vs),
+                                 ssign=np.array(ss), refl=np.array(rf))

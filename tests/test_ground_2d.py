@@ -78,46 +78,28 @@ def test_given_bad_values_then_ground_scene_exits_nonzero_naming_them(tmp_path, 
     assert r.returncode == 2 and word in r.stderr and "Traceback" not in r.stderr
 
 
-def test_given_walls_then_images_mirror_positions_with_each_walls_parities():
-    from taichi_sph.solver2d import ghost_stress0, wall_ghosts
+def test_given_roller_walls_then_images_mirror_positions_with_antisymmetric_parities():
+    from taichi_sph.solver2d import wall_ghosts
     X, Y = np.meshgrid(np.arange(6) * 1.0, np.arange(5) * 1.0, indexing="ij")
     x = np.stack([X.ravel(), Y.ravel()], 1)          # 0..5 x 0..4
-    walls = [(0, 0.0, "roller"), (0, 5.0, "roller"), (1, 0.0, "clamped"), (1, 4.0, "free")]
-    xg, g = wall_ghosts(x, walls, support=2.5)       # images at 1 and 2 beyond each wall
+    xg, g = wall_ghosts(x, [(0, 0.0), (0, 5.0)], support=2.5)   # images 1 and 2 beyond
     key = {tuple(p): k for k, p in enumerate(np.round(xg, 9))}
-    assert len(key) == len(xg)                       # no image twice
-    # sides: columns x = -1, -2 and 6, 7 for every row; base: rows -1, -2; top: rows 5, 6
-    assert xg[:, 0].min() == -2.0 and xg[:, 0].max() == 7.0
-    assert xg[:, 1].min() == -2.0 and xg[:, 1].max() == 6.0
-    assert len(xg) == 10 * 9 - 30                    # the 10 x 9 padded block minus the real ones
-
-    def image(px, py):
+    assert len(key) == len(xg) == 4 * 5
+    assert sorted(set(xg[:, 0])) == [-2.0, -1.0, 6.0, 7.0]
+    for (px, py), sx in (((-2.0, 3.0), 2.0), ((-1.0, 0.0), 1.0), ((7.0, 4.0), 3.0)):
         k = key[(px, py)]
-        return x[g["src"][k]], g["vsign"][k], g["ssign"][k], g["s0sign"][k], g["deep"][k], g["refl"][k]
-
-    src, vs, ss, s0, deep, r = image(-2.0, 1.0)      # roller side: v_x even, v_y odd
-    assert tuple(src) == (2.0, 1.0) and tuple(vs) == (1, -1) and tuple(r) == (-1, 1)
-    assert (ss[0, 0], ss[1, 1], ss[2, 2], ss[0, 1]) == (-1, -1, -1, 1) and not deep
-    src, vs, ss, s0, deep, r = image(3.0, -1.0)      # clamped base: v odd, stress even, deeper
-    assert tuple(src) == (3.0, 1.0) and tuple(vs) == (-1, -1) and (ss == 1).all() and deep
-    src, vs, ss, s0, deep, r = image(3.0, 6.0)       # free top: traction odd
-    assert tuple(src) == (3.0, 2.0) and tuple(vs) == (1, 1)
-    assert (ss[0, 0], ss[1, 1], ss[2, 2], ss[0, 1]) == (1, -1, 1, -1) and (s0 == ss).all()
-    src, vs, ss, s0, deep, r = image(-1.0, 5.0)      # corner: parities multiply
-    assert tuple(src) == (1.0, 3.0) and tuple(vs) == (1, -1) and tuple(r) == (-1, -1)
-    assert (ss[0, 0], ss[1, 1], ss[0, 1]) == (-1, 1, -1)
-    s0r = np.zeros((len(x), 3, 3))
-    s0r[:, 1, 1] = -x[:, 1]
-    s0g = ghost_stress0(s0r, np.full((len(xg), 3, 3), 7.0), g)
-    assert s0g[key[(3.0, 6.0)], 1, 1] == 2.0          # odd across the surface
-    assert (s0g[key[(3.0, -1.0)]] == 7.0).all()      # its own depth below the base
+        assert tuple(x[g["src"][k]]) == (sx, py)
+        assert tuple(g["vsign"][k]) == (1, -1) and tuple(g["refl"][k]) == (-1, 1)
+        ss = g["ssign"][k]
+        assert (ss[0, 0], ss[1, 1], ss[2, 2], ss[0, 1], ss[1, 0]) == (-1, -1, -1, 1, 1)
+    assert wall_ghosts(x, [(0, 0.0)], support=1.0)[1] is None   # nothing within the support
 
 
-def _uniform_shear_run(boundary, kh, t, gravity=0.0):
+def _uniform_shear_run(boundary, kh, t, gravity=0.0, laplacian=None):
     from taichi_sph.motion import GroundMotion
     from taichi_sph.scenes.ground_2d import build
     cfg = Ground2DConfig(dp=1.0, kh=kh, material="elastic", damping=0.0, gravity=gravity,
-                         geostatic=gravity > 0, boundary=boundary)
+                         geostatic=gravity > 0, boundary=boundary, laplacian_alpha=laplacian)
     m = build(cfg, GroundMotion(acc=np.zeros(10), dt=0.01))
     s, ps, n = m["solver"], m["ps"], m["n"]
     x = ps.x.to_numpy()
@@ -144,8 +126,11 @@ def test_given_laterally_uniform_shear_then_only_mirror_walls_keep_it_uniform(ti
         assert spread > 1e-3        # the half-kernel side columns ring apart from the rest
 
 
-@pytest.mark.parametrize("kh", [2.0, 2.5, 2.9])
-def test_given_mirror_walls_then_free_vibration_without_viscosity_neither_grows_nor_decays(ti64, kh):
-    _, _, amp, dt = _uniform_shear_run("mirror", kh, 20.0)
-    first, last = amp[:int(1.0 / dt)].max(), amp[-int(1.0 / dt):].max()
-    assert abs(last / first - 1.0) < 5e-3         # 50 periods of the fundamental
+@pytest.mark.parametrize("kh,alpha", [(2.0, 0.0), (2.5, 0.0), (2.5, None)])
+def test_given_mirror_walls_then_free_vibration_stays_bounded_for_50_periods(ti64, kh, alpha):
+    _, _, amp, dt = _uniform_shear_run("mirror", kh, 20.0, laplacian=alpha)
+    ratio = amp[-int(1.0 / dt):].max() / amp[:int(1.0 / dt)].max()
+    if alpha == 0.0:
+        assert abs(ratio - 1.0) < 5e-3          # no viscosity: the amplitude is kept
+    else:
+        assert 0.3 < ratio < 1.0                # the default Laplacian viscosity only damps

@@ -79,3 +79,14 @@ def test_given_ground_elastic_drift_quick_then_forced_and_free_rows_are_written(
     assert 0 < float(forced["eta"]) < 10 and float(forced["f_dom_fem"]) > 0
     peaks = [float(x) for x in free["window_peaks"].split()]
     assert len(peaks) == 2 and all(math.isfinite(x) and x > 0 for x in peaks)
+
+
+def test_given_ground_elastic_check_quick_then_a_finite_row_against_the_1d_fem_is_written(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "ground_elastic_check.py"),
+                        "--quick", "--threads", "1", "--no-progress", "--out", str(tmp_path)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=240)
+    assert r.returncode == 0, r.stdout + r.stderr
+    with open(tmp_path / "ground_elastic_check_quick.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 1 and rows[0]["boundary"] == "mirror" and not rows[0]["diverged"]
+    assert 0 < float(rows[0]["eta"]) < 10 and float(rows[0]["surface_spread"]) < 1e-9

@@ -7,20 +7,16 @@ the top row stress-free, viscous damping -c v (c = 0.2 1/s), geostatic initial s
 is the surface particle at mid-width (the paper's Point B).
 
 Boundaries (``boundary``). ``mirror`` (default): image particles within one support beyond each
-wall, copied every step from the real particle they mirror (``solver2d.wall_ghosts``): across a
-roller side the antisymmetric image (the horizontal velocity and the shear stress even, the
-vertical velocity and the normal stresses odd about the at-rest state: the side of a laterally
-repeating ground under horizontal shaking), below the base the velocity odd, above the surface
-the traction odd. Every real particle then has a full kernel support, a laterally uniform
-ground stays exactly uniform, and the paper's difference form of the momentum equation
-(eq. 2.10 on the stress) is stable at kh = 2.0, 2.5 and 2.9 without any viscosity. ``paper``:
-the truncated supports with the boundary values assigned on the boundary particles alone;
-there the difference form has growing boundary modes and the energy-dual symmetric form is used,
-but the side columns see half a kernel and ring (see benchmarks/README.md, Case 3).
-
-Note on kh: the paper writes "kh = 1.25 dp" for this case. Under its own convention (kh = support
-radius / dp) that would leave a particle about four neighbours, so it is read as h = 1.25 dp,
-i.e. kh = 2.5, the default here.
+roller side, copied every step from the real particle they mirror (``solver2d.wall_ghosts``):
+the antisymmetric image (horizontal velocity and shear stress even, vertical velocity and normal
+stresses odd about the at-rest state), i.e. the side of a laterally repeating ground under
+horizontal shaking. The side columns then have a full kernel support, a laterally uniform ground
+stays exactly uniform, and the paper's difference form of the momentum equation (eq. 2.10 on the
+stress) is used, with a weak Laplacian viscosity (alpha = 0.01) against the growing modes of the
+truncated base and surface rows at kh = 2.5. ``paper``: truncated supports at the sides too, with
+the values assigned on the boundary particles alone; there the difference form grows within a
+second and the energy-dual symmetric form is used, but the half-kernel side columns ring apart
+from the rest (benchmarks/README.md, Case 3).
 """
 import argparse
 import json
@@ -49,7 +45,7 @@ def build(cfg: Ground2DConfig, motion):
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
     from ..particles import FLAG_FIXED, FLAG_ROLLER_Y, FLAG_STRESS_FREE, ParticleState
-    from ..solver2d import Solid2D, geostatic_stress, ghost_stress0, stable_dt, wall_ghosts
+    from ..solver2d import Solid2D, geostatic_stress, stable_dt, wall_ghosts
 
     x, nx, ny = lattice(cfg)
     n_real = len(x)
@@ -63,8 +59,7 @@ def build(cfg: Ground2DConfig, motion):
     flags[bottom] = FLAG_FIXED
     walls = []
     if cfg.boundary == "mirror":
-        walls = [(0, 0.0, "roller"), (0, cfg.width, "roller"), (1, 0.0, "clamped"),
-                 (1, cfg.height, "free")]
+        walls = [(0, 0.0), (0, cfg.width)]
     ghosts = None
     if walls:
         xg, ghosts = wall_ghosts(x, walls, cfg.kh * cfg.dp)
@@ -97,13 +92,10 @@ def build(cfg: Ground2DConfig, motion):
                      av_beta=cfg.viscosity_beta, motion_acc=motion.acc, motion_dt=motion.dt,
                      dp=cfg.dp, probes={"B": probe_b}, record_every=rec_every,
                      n_records=n_steps // rec_every + 1, ghosts=ghosts,
-                     momentum=momentum_of(cfg), lap_alpha=cfg.laplacian_alpha)
+                     momentum=momentum_of(cfg), lap_alpha=laplacian_of(cfg))
     if cfg.geostatic:
-        s0 = geostatic_stress(cfg.height - x[:, 1], np.full(n, cfg.density),
-                              np.full(n, cfg.nu), cfg.gravity)
-        if ghosts is not None:
-            s0[n_real:] = ghost_stress0(s0[:n_real], s0[n_real:], ghosts)
-        solver.set_stress(s0)
+        solver.set_stress(geostatic_stress(cfg.height - x[:, 1], np.full(n, cfg.density),
+                                           np.full(n, cfg.nu), cfg.gravity))
         solver.equilibrate(-1.0)   # every particle (interior ones get ~0, see tests)
     solver.remember_x0()
     return dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x[:n_real], dt=dt, n_steps=n_steps,
@@ -114,6 +106,12 @@ def momentum_of(cfg: Ground2DConfig) -> str:
     if cfg.momentum != "auto":
         return cfg.momentum
     return "difference" if cfg.boundary == "mirror" else "symmetric"
+
+
+def laplacian_of(cfg: Ground2DConfig) -> float:
+    if cfg.laplacian_alpha is not None:
+        return float(cfg.laplacian_alpha)
+    return 0.01 if cfg.boundary == "mirror" else 0.0
 
 
 def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False, motion=None):
@@ -237,7 +235,7 @@ def parser():
     p.add_argument("--boundary", default=d.boundary, help="mirror (image particles) or paper")
     p.add_argument("--momentum", default=d.momentum, help="auto, difference or symmetric")
     p.add_argument("--laplacian", type=float, default=d.laplacian_alpha,
-                   help="Laplacian viscosity alpha (nu = alpha c h)")
+                   help="Laplacian viscosity alpha, nu = alpha c h (default: 0.01 with mirror, 0 with paper)")
     add_backend_args(p, "renders/ground_2d")
     return p
 
