@@ -239,7 +239,16 @@ def _case3_run(spec, shared):
     t_end, fem = shared["t_end"], shared["fem"]
     cfg = Ground2DConfig(method=method, dp=dp, kh=kh, t_end=t_end,
                          frame_dt=min(0.5, t_end))          # the mohr-coulomb, c = 0.2 defaults
-    res = simulate(cfg, RunOptions(), motion=shared["motion"])
+    from taichi_sph.errors import SimulationDiverged
+    ref_peak = float(np.linalg.norm(fem["probe_v"], axis=1).max())
+    try:
+        res = simulate(cfg, RunOptions(), motion=shared["motion"])
+    except SimulationDiverged as e:       # reported as an unstable row, the sweep goes on
+        print(f"case 3 {method} dp={dp:g} kh={kh:g}: {str(e).split(';')[0]}", flush=True)
+        bad = dict(n_particles=0, n_steps=0, wall_s=float("nan"), dt=float("nan"),
+                   compile_s=float("nan"), vmax=float("inf"))
+        return _row("3", method, dp, kh, bad, float("nan"), float("nan"), ref_peak,
+                    cfg.viscosity_alpha, None, t_end=t_end)
     p = res["probes"]["B"]
     res["vmax"] = max(max(float(np.linalg.norm(s["v"], axis=1).max()) for _, s in res["frames"]),
                       float(np.linalg.norm(p["v"], axis=1).max()))
@@ -249,7 +258,6 @@ def _case3_run(spec, shared):
     if spec == shared["fig12"]:
         shared["fig12_run"] = dict(t=p["t"], v=p["v"][:, 0], x=last["x"], eps_p=eps_p,
                                    t_last=t_last, eta=e)
-    ref_peak = float(np.linalg.norm(fem["probe_v"], axis=1).max())
     return _row("3", method, dp, kh, res, e, float("nan"), ref_peak, cfg.viscosity_alpha, None,
                 t_end=t_end, eps_p_max=float(eps_p.max()))
 

@@ -68,9 +68,11 @@ class Progress:
 DIVERGED_ABOVE = 1e6
 
 
-def check_finite(name: str, arr: np.ndarray, step: int, t: float, limit: float | None = None):
+def check_finite(name: str, arr: np.ndarray, step: int, t: float, limit: float | None = None,
+                 hint: str | None = None):
     """Raise SimulationDiverged naming the step, time and first bad particle when ``arr``
-    holds a non-finite value or one beyond ``limit`` (default :data:`DIVERGED_ABOVE`)."""
+    holds a non-finite value or one beyond ``limit`` (default :data:`DIVERGED_ABOVE`); ``hint``
+    replaces the default advice (lower the time step)."""
     lim = DIVERGED_ABOVE if limit is None else float(limit)
     a = np.asarray(arr)
     flat = a.reshape(a.shape[0], -1)
@@ -81,8 +83,9 @@ def check_finite(name: str, arr: np.ndarray, step: int, t: float, limit: float |
         why = "is not finite" if nonfinite[i] else f"exceeds the bound {lim:g}"
         raise SimulationDiverged(
             f"the run diverged: {name} of particle {i} {why} ({flat[i].tolist()}) at step "
-            f"{step}, t = {t:.6g} s; the time step is probably past its stability limit "
-            f"(lower --cfl). The run was stopped; frames written so far are kept")
+            f"{step}, t = {t:.6g} s; "
+            + (hint or "the time step is probably past its stability limit (lower --cfl)")
+            + ". The run was stopped; frames written so far are kept")
 
 
 def cli_main(fn, argv=None) -> int:

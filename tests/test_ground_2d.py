@@ -134,3 +134,15 @@ def test_given_mirror_walls_then_free_vibration_stays_bounded_for_50_periods(ti6
         assert abs(ratio - 1.0) < 5e-3          # no viscosity: the amplitude is kept
     else:
         assert 0.3 < ratio < 1.0                # the default Laplacian viscosity only damps
+
+
+def test_given_kh_29_with_the_difference_form_then_the_run_stops_with_what_to_use(tmp_path):
+    r = subprocess.run([sys.executable, "scenes/ground_2d.py", "--kh", "2.9", "--dp", "1",
+                        "--material", "elastic", "--damping", "0", "--t-end", "12",
+                        "--no-progress", "--threads", "1", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "diverged" in r.stderr and "--momentum symmetric" in r.stderr
+    assert "Traceback" not in r.stderr
+    with h5py.File(tmp_path / "ground_2d.h5") as f:       # the frames before it stay readable
+        assert f["frames/x"].shape[0] >= 1 and f["frames/x"].shape[1:] == (231, 2)

@@ -108,6 +108,15 @@ def momentum_of(cfg: Ground2DConfig) -> str:
     return "difference" if cfg.boundary == "mirror" else "symmetric"
 
 
+def divergence_hint(cfg: Ground2DConfig):
+    """What to try when the run diverges (None: the generic advice, lower the time step)."""
+    if momentum_of(cfg) == "difference" and cfg.kh > 2.6:
+        return (f"with kh = {cfg.kh:g} the difference form has a growing mode on the row above "
+                f"the fixed base that no time step or Laplacian viscosity removes (measured at "
+                f"kh = 2.9): use kh <= 2.5 or --momentum symmetric (stable, far less accurate)")
+    return None
+
+
 def laplacian_of(cfg: Ground2DConfig) -> float:
     if cfg.laplacian_alpha is not None:
         return float(cfg.laplacian_alpha)
@@ -124,8 +133,9 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     frames = []
 
     def grab(step):
-        snap = solver.snapshot()
-        check_finite("velocity", snap["v"], step, step * dt, limit=m["vp"])  # beyond a P wave
+        snap = {k: a[:m["n"]] for k, a in solver.snapshot().items()}
+        check_finite("velocity", snap["v"], step, step * dt, limit=m["vp"],   # beyond a P wave
+                     hint=divergence_hint(cfg))
         frames.append((step * dt, snap))
         if writer is not None:
             writer.write_frame(step * dt, **{k: snap[k] for k in writer_fields(cfg)})
