@@ -30,7 +30,10 @@ they act in; no gradient weights are stored (grad W and the per-particle L_i, ps
 A snapshot taken between steps therefore holds the new x and v and the stress before the
 increment those velocities will give it (one stress increment, dt times the rate, behind).
 ``stress_hook`` (a scene's own wall stress) runs between the passes; ``sort_every`` permutes the
-particles into cell order (everything handed out stays in the original order).
+particles into cell order (everything handed out stays in the original order). ``ghosts``
+(fixed particles only, see :func:`wall_ghosts`): the last particles of the set are images of
+real ones across a wall; between the passes their stress, correction matrix and P are set from
+their source, after pass 2 their velocity, and no step updates them otherwise.
 
 Every option is a compile-time constant (``ti.static``): a fixed elastic scene compiles no
 neighbour rebuild, no plasticity, no capture.
@@ -153,7 +156,7 @@ class Solid2D:
 
     # ------------------------------------------------------------------ set-up
     def _setup_ghosts(self, ghosts):
-        """Mirror (ghost) particles: the last ``len(src)`` particles of the set, each the image of
+        """Image (ghost) particles: the last ``len(src)`` particles of the set, each the image of
         a real particle ``src`` across a wall; their velocity, stress and correction matrix are
         copied from it every step (see :func:`wall_ghosts`), so a real particle next to the wall
         sees a full neighbourhood. Fixed particles only."""
@@ -606,8 +609,9 @@ def wall_ghosts(x: np.ndarray, walls, support: float):
     normal stresses odd about the at-rest state (``sigma_g = sigma0_g + S (sigma_s - sigma0_s)``
     with sigma0 at each one's own depth; the correction matrix reflected). This is an exact
     symmetry of the linear equations, so the real particles move as the repeated ground would.
-    (Images of a fixed base or a free surface in the same way are not a symmetry of them and
-    were measured to grow, so those walls keep their truncated supports.) Returns
+    (Images below a fixed base and above a free surface were tried, see benchmarks/README.md,
+    Case 3: with the exact symmetries there the elastic ground is stable at any kh, but the
+    Mohr-Coulomb one diverges, so the Case 3 scene images its sides only.) Returns
     ``(x_ghost, dict(src=, vsign=, ssign=, refl=))`` for :class:`Solid2D`'s ``ghosts``, or
     ``(empty, None)``.
     """

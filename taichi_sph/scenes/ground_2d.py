@@ -17,6 +17,11 @@ truncated base and surface rows at kh = 2.5. ``paper``: truncated supports at th
 the values assigned on the boundary particles alone; there the difference form grows within a
 second and the energy-dual symmetric form is used, but the half-kernel side columns ring apart
 from the rest (benchmarks/README.md, Case 3).
+
+Note on kh: the paper writes "kh = 1.25 dp" for this case. Under its own convention (kh = support
+radius / dp) that would leave a particle about four neighbours, so it is read as h = 1.25 dp,
+i.e. kh = 2.5, the default here. kh = 2.9 diverges with the difference form (see
+:func:`divergence_hint`).
 """
 import argparse
 import json
