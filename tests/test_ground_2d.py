@@ -146,3 +146,35 @@ def test_given_kh_29_with_the_difference_form_then_the_run_stops_with_what_to_us
     assert "Traceback" not in r.stderr
     with h5py.File(tmp_path / "ground_2d.h5") as f:       # the frames before it stay readable
         assert f["frames/x"].shape[0] >= 1 and f["frames/x"].shape[1:] == (231, 2)
+
+
+@pytest.fixture(scope="module")
+def fem_10s():
+    from taichi_sph.reference.ground_fem2d import solve_ground_fem2d
+    from taichi_sph.scenes.common import load_motion
+    mo = load_motion(None)
+    d = Ground2DConfig()
+    fem = solve_ground_fem2d(elem_size=0.5, width=d.width, height=d.height, vs=d.vs,
+                             density=d.density, nu=d.nu, material=d.material, cohesion=d.cohesion,
+                             phi_deg=d.phi, damping=d.damping, gravity=d.gravity, t=mo.t,
+                             acc=mo.acc, t_end=10.0, output_dt=mo.dt)
+    return mo, fem
+
+
+@pytest.mark.parametrize("boundary", ["mirror", "paper"])
+def test_given_the_paper_case_3_at_dp_1m_then_side_images_bring_point_b_onto_the_fem(
+        ti64, fem_10s, boundary):
+    """Mohr-Coulomb, c = 0.2 1/s, the first 10 s of the Kobe record, CSPM kh = 2.5, against the
+    independent 2D FEM (0.5 m elements). Measured: eta 0.041 with the side images, 0.41 with
+    the truncated side supports (benchmarks/README.md, Case 3, has the converged sweep)."""
+    from taichi_sph.metrics import eta
+    from taichi_sph.scenes.ground_2d import simulate
+    mo, fem = fem_10s
+    res = simulate(Ground2DConfig(dp=1.0, kh=2.5, t_end=10.0, frame_dt=10.0, boundary=boundary),
+                   RunOptions(), motion=mo)
+    p = res["probes"]["B"]
+    e = eta(fem["t"], fem["probe_v"][:, 0], p["t"], p["v"][:, 0], t_end=10.0)
+    if boundary == "mirror":
+        assert e < 0.06
+    else:
+        assert e > 0.3           # the half-kernel side columns: an order of magnitude worse
