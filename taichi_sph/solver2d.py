@@ -181,6 +181,14 @@ class Solid2D:
         self.g_ssign.from_numpy(np.asarray(ghosts["ssign"], float).astype(dt_))
         self.g_refl.from_numpy(np.asarray(ghosts["refl"], float).astype(dt_))
 
+    def set_velocity(self, v: np.ndarray):
+        """Velocities of the real particles (N_real, 2); the images follow."""
+        full = self.ps.v.to_numpy()
+        full[:self.n_own] = np.asarray(v)
+        self.ps.v.from_numpy(full)
+        if self.n_ghost:
+            self._ghost_v()
+
     @ti.kernel
     def _ghost_v(self):
         for g in range(self.n_ghost):

@@ -101,19 +101,17 @@ def _uniform_shear_run(boundary, kh, t, gravity=0.0, laplacian=None):
     cfg = Ground2DConfig(dp=1.0, kh=kh, material="elastic", damping=0.0, gravity=gravity,
                          geostatic=gravity > 0, boundary=boundary, laplacian_alpha=laplacian)
     m = build(cfg, GroundMotion(acc=np.zeros(10), dt=0.01))
-    s, ps, n = m["solver"], m["ps"], m["n"]
-    x = ps.x.to_numpy()
+    s, ps = m["solver"], m["ps"]
+    x = m["x"]
     v = np.zeros_like(x)
     v[:, 0] = np.sin(np.pi * x[:, 1] / 20.0)          # the first shear mode's shape
     v[x[:, 1] < 1e-9] = 0.0
-    ps.v.from_numpy(v)
-    if s.n_ghost:
-        s._ghost_v()
+    s.set_velocity(v)
     amp = []
     for _ in range(int(round(t / m["dt"]))):
         s.step(m["dt"])
         amp.append(abs(ps.v[m["probe_b"]][0]))
-    return m["x"], s.snapshot()["v"], np.array(amp), m["dt"]
+    return x, s.snapshot()["v"], np.array(amp), m["dt"]
 
 
 @pytest.mark.parametrize("boundary", ["mirror", "paper"])

@@ -62,17 +62,13 @@ def build(cfg: Ground2DConfig, motion):
     flags[top] |= FLAG_STRESS_FREE
     flags[side] |= FLAG_ROLLER_Y
     flags[bottom] = FLAG_FIXED
-    walls = []
-    if cfg.boundary == "mirror":
-        walls = [(0, 0.0), (0, cfg.width)]
+    probe_b = int(np.argmin(np.abs(x[:, 0] - cfg.width / 2) + np.where(top, 0.0, 1e9)))
     ghosts = None
-    if walls:
-        xg, ghosts = wall_ghosts(x, walls, cfg.kh * cfg.dp)
-        gflags = flags[ghosts["src"]] & FLAG_STRESS_FREE
+    if cfg.boundary == "mirror":      # images beyond both roller sides, after the real particles
+        xg, ghosts = wall_ghosts(x, [(0, 0.0), (0, cfg.width)], cfg.kh * cfg.dp)
         x = np.concatenate([x, xg])
-        flags = np.concatenate([flags, gflags])
+        flags = np.concatenate([flags, flags[ghosts["src"]] & FLAG_STRESS_FREE])
     n = len(x)
-    top = x[:, 1] > cfg.height - eps
     ps = ParticleState(2, n, with_stress=False)
     ps.from_numpy(x=x, mass=np.full(n, cfg.density * cfg.dp ** 2), rho=np.full(n, cfg.density),
                   flags=flags)
@@ -91,7 +87,6 @@ def build(cfg: Ground2DConfig, motion):
     dt, rec_every = step_plan(dt_cfl, motion.dt)
     t_end = cfg.t_end if cfg.t_end is not None else motion.duration
     n_steps = int(round(t_end / dt))
-    probe_b = int(np.argmin(np.abs(x[:, 0] - cfg.width / 2) + np.where(top, 0.0, 1e9)))
     solver = Solid2D(ps, grid, ops, mat, G=np.full(n, el["G"]), lam=np.full(n, el["lam"]),
                      damping=cfg.damping, gravity=cfg.gravity, av_alpha=cfg.viscosity_alpha,
                      av_beta=cfg.viscosity_beta, motion_acc=motion.acc, motion_dt=motion.dt,
@@ -137,10 +132,12 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     fr_every = every(cfg.frame_dt, dt)
     frames = []
 
+    hint = divergence_hint(cfg)
+
     def grab(step):
-        snap = {k: a[:m["n"]] for k, a in solver.snapshot().items()}
+        snap = solver.snapshot()          # the real particles only, not the side images
         check_finite("velocity", snap["v"], step, step * dt, limit=m["vp"],   # beyond a P wave
-                     hint=divergence_hint(cfg))
+                     hint=hint)
         frames.append((step * dt, snap))
         if writer is not None:
             writer.write_frame(step * dt, **{k: snap[k] for k in writer_fields(cfg)})
