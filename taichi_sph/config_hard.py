@@ -37,7 +37,9 @@ class GranularCollapseConfig(_Config):
     the symmetric momentum form is traction-free at a free surface by itself, and a thin layer of
     stress-free particles has nothing to hold it on the floor); repulsion: strength of
     Monaghan's (1994) boundary force against penetrating the floor and wall, D = repulsion g H0
-    (0 = off; its range is dp); gravity [m/s^2].
+    (0 = off; its range is dp); base_friction: the Coulomb friction angle [deg] of the floor and
+    wall contact (None: phi, a rough floor; 0: off, the contact then resists sliding only
+    through the stress of the particle on it); gravity [m/s^2].
 
     Run: t_end [s]; frame_dt: HDF5 frame interval [s]; energy_dt: kinetic-energy sampling
     interval [s]; rest_ratio: "at rest" when the kinetic energy is below rest_ratio times the
@@ -67,6 +69,7 @@ class GranularCollapseConfig(_Config):
     damping: float = 0.0
     capture: bool = False
     repulsion: float = 2.0
+    base_friction: float | None = None
     capture_eps: float = 0.5
     gravity: float = 9.80665
     t_end: float = 1.0
@@ -93,6 +96,8 @@ class GranularCollapseConfig(_Config):
         if self.cohesion == 0 and self.phi == 0:
             raise ConfigError("cohesion and phi cannot both be zero (no shear strength)")
         _in_range("dilation", self.dilation, 0.0, 89.0)
+        if self.base_friction is not None:
+            _in_range("base_friction", self.base_friction, 0.0, 89.0)
         if self.dilation > self.phi:
             raise ConfigError(f"dilation={self.dilation} must not exceed phi={self.phi}")
         if self.k0 is not None:
@@ -119,6 +124,11 @@ class GranularCollapseConfig(_Config):
     def aspect_ratio(self) -> float:
         """a = H0 / L0 (height over released length)."""
         return self.height / self.width
+
+    @property
+    def base_friction_used(self) -> float:
+        """The floor and wall friction angle [deg]: ``base_friction``, or phi when None."""
+        return self.phi if self.base_friction is None else float(self.base_friction)
 
     @property
     def k0_used(self) -> float:

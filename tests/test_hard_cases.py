@@ -206,9 +206,48 @@ def test_given_the_granular_column_at_coarse_dp_then_it_collapses_to_rest_in_the
     assert np.isfinite(res["final"]["v"]).all()
 
 
-@pytest.mark.xfail(strict=True, reason="issue 7 case 2 not met: the top slumps to the wall "
-                   "(flat top 1-3 dp, no flat-topped core) and particles end cut off from the "
-                   "deposit at some dp; see benchmarks/README.md 'Hard cases'")
+def _slide(base_friction, u0=0.5, t_end=0.3):
+    """A 5 x 2 block of the granular material (dp = 1 cm) launched along the floor at u0:
+    its mean slide [m] and the Coulomb distance u0^2 / (2 mu g) of its floor friction."""
+    import math
+
+    from taichi_sph.config_hard import GranularCollapseConfig
+    from taichi_sph.scenes import granular_collapse as gc
+    cfg = GranularCollapseConfig(dp=0.01, width=0.05, height=0.02, floor_length=0.3,
+                                 wall_height=0.03, base_friction=base_friction, png=False)
+    m = gc.build(cfg)
+    s, nc = m["solver"], m["n_col"]
+    v = np.zeros((m["n"], 2))
+    v[:nc, 0] = u0
+    s.set_velocity(v)
+    x0 = m["ps"].x.to_numpy()[:nc].astype(float)
+    for _ in range(int(round(t_end / m["dt"]))):
+        s.step(m["dt"])
+    x = m["ps"].x.to_numpy()[:nc].astype(float)
+    vend = m["ps"].v.to_numpy()[:nc].astype(float)
+    mu = math.tan(math.radians(cfg.base_friction_used))
+    return float((x[:, 0] - x0[:, 0]).mean()), u0 * u0 / (2 * mu * cfg.gravity) if mu else None, \
+        float(np.abs(vend).max())
+
+
+def test_given_a_block_sliding_on_the_floor_then_the_base_friction_stops_it_within_the_coulomb_distance(ti64):
+    """The floor contact's Coulomb friction (mu = tan phi by default): a block launched at
+    0.5 m/s stops within u0^2 / (2 mu g) = 35 mm (the pair stresses and the viscosity add
+    their own resistance, so it stops somewhat short: 31 mm measured); with the friction off it
+    slides on past that distance."""
+    slide, coulomb, vend = _slide(None)
+    print(f"base friction phi: slide {slide * 1000:.1f} mm, Coulomb {coulomb * 1000:.1f} mm")
+    assert vend < 1e-3
+    assert 0.7 * coulomb < slide < 1.05 * coulomb
+    slide0, _, _ = _slide(0.0)
+    print(f"base friction off: slide {slide0 * 1000:.1f} mm")
+    assert slide0 > 1.2 * coulomb
+
+
+@pytest.mark.xfail(strict=True, reason="issue 7 case 2 not met: with the Coulomb floor the "
+                   "flat top is 25-30 mm at dp 10/5 mm (12.5 mm at 2.5 mm) against 50 mm, as the "
+                   "run-out (0.71-1.20, not converged in dp) leaves no more by area; see "
+                   "benchmarks/README.md 'Hard cases'")
 def test_given_the_granular_column_then_nothing_is_thrown_out_and_a_flat_top_remains(collapsed):
     """The issue's criteria: no particle thrown out; a flat-topped undisturbed core (read
     here as at least a quarter of the initial top, 5 cm, moving less than dp/2)."""

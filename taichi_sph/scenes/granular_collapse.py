@@ -19,6 +19,12 @@ moving neighbours give it and, never moving, keeps it: the floor under the first
 compressed (several kPa) after the flow has thinned to a layer of stress-free particles, and its
 pressure holds that layer floating two spacings above the floor.
 
+The contact carries Coulomb friction with the basal friction angle ``base_friction`` (default
+phi: sliding on a rough floor is no easier than shearing the material; see :func:`_contact`).
+Without it a particle whose own stress has gone to the Mohr-Coulomb apex (zero: 10-18 % of the
+moving particles at a time in the flow at dp 5 mm) rests on the floor's pressure but slides on
+it without friction, and the deposit's front ran out as a one-particle layer.
+
 Measured: kinetic energy over time, the potential-energy drop, the time it comes to rest
 (KE < ``rest_ratio`` of the potential drop), run-out L_f (the deposit's front, from the wall),
 final height H_f (its top), the undisturbed flat top (the length of the initial top surface
@@ -122,27 +128,65 @@ def _mirror_boundary_stress(sigma: ti.template(), x: ti.template(), rho: ti.temp
 
 
 @ti.kernel
-def _repel(x: ti.template(), v: ti.template(), flags: ti.template(), count: ti.template(),
-           nbr: ti.template(), n: ti.i32, r0: float, D: float, dt: float) -> ti.i32:
-    """Monaghan (1994) boundary force on moving particles closer than r0 to a fixed one:
-    a_i = D ((r0/r)^12 - (r0/r)^4) x_ij / r^2, applied as a velocity kick. Returns how many
-    particles felt it."""
+def _contact(x: ti.template(), v: ti.template(), rho: ti.template(), vol: ti.template(),
+             flags: ti.template(), normal: ti.template(), sigma: ti.template(),
+             L: ti.template(), count: ti.template(), nbr: ti.template(), dw: ti.template(),
+             n: ti.i32, r0: float, D: float, mu: float, dt: float) -> ti.i32:
+    """The floor and wall contact of each moving particle i, as a velocity kick before the
+    momentum update (so it enters this step's velocity and position, not its strain):
+
+    - repulsion (Monaghan 1994) from fixed particles closer than r0:
+      a = D ((r0/r)^12 - (r0/r)^4) x_ij / r^2;
+    - Coulomb friction with coefficient ``mu``. The normal load N_i is what the fixed
+      neighbours j push i with along their outward normals n_j: the pair's share of the
+      momentum equation, V_j (sigma_i L_i + sigma_j L_j) grad_i W_ij / rho_i, plus the
+      repulsion. The boundary resists sliding (the velocity tangential to the load-weighted
+      normal) with at most mu N_i in all: where the pair stress terms already resist with
+      more (a stressed bottom layer, whose shear stress its own Mohr-Coulomb strength caps)
+      nothing is added; a stress-free particle resting on the floor, which the pair terms
+      carry on the floor's pressure but cannot hold by friction, gets mu N_i. The kick never
+      reverses the tangential velocity.
+
+    Returns how many particles felt the repulsion."""
     hits = 0
     for i in range(n):
         if (flags[i] & FLAG_FIXED) == 0:
-            a = ti.Vector.zero(float, 2)
+            si = ti.Matrix([[sigma[i][0, 0], sigma[i][0, 1]], [sigma[i][1, 0], sigma[i][1, 1]]])
+            Pi = si @ L[i]
+            a_rep = ti.Vector.zero(float, 2)
+            F = ti.Vector.zero(float, 2)
+            wn = ti.Vector.zero(float, 2)
+            N = 0.0
             touched = 0
             for k in range(count[i]):
                 j = nbr[i, k]
                 if flags[j] & FLAG_FIXED:
+                    sj = ti.Matrix([[sigma[j][0, 0], sigma[j][0, 1]],
+                                    [sigma[j][1, 0], sigma[j][1, 1]]])
+                    f = vol[j] * ((Pi + sj @ L[j]) @ dw[i, k]) / rho[i]
                     xij = x[i] - x[j]
                     r = xij.norm()
-                    if r < r0 and r > 1e-12 * r0:
+                    if D > 0.0 and r < r0 and r > 1e-12 * r0:
                         q = r0 / r
                         q4 = q * q * q * q
-                        a += D * (q4 * q4 * q4 - q4) * xij / (r * r)
+                        ar = D * (q4 * q4 * q4 - q4) * xij / (r * r)
+                        a_rep += ar
+                        f += ar
                         touched = 1
-            v[i] += dt * a
+                    fn = ti.max(f.dot(normal[j]), 0.0)
+                    N += fn
+                    wn += fn * normal[j]
+                    F += f
+            vi = v[i] + dt * a_rep
+            if mu > 0.0 and N > 0.0:
+                nb = wn.normalized()
+                vt = vi - vi.dot(nb) * nb
+                slip = vt.norm()
+                if slip > 0.0:
+                    t = vt / slip
+                    resisting = ti.max(-F.dot(t), 0.0)
+                    vi -= ti.min(ti.max(mu * N - resisting, 0.0) * dt, slip) * t
+            v[i] = vi
             hits += touched
     return hits
 
@@ -154,11 +198,13 @@ def boundary_stress(m):
                             m["n"], s.gravity)
 
 
-def repel(m, dt):
-    """The boundary force against penetration (see the module docstring)."""
-    g = m["grid"]
-    return int(_repel(m["ps"].x, m["ps"].v, m["ps"].flags, g.count, g.nbr, m["n"], m["r0"],
-                      m["D"], dt))
+def contact(m, dt):
+    """The floor and wall repulsion and friction (see :func:`_contact`); returns how many
+    particles felt the repulsion."""
+    g, ps = m["grid"], m["ps"]
+    return int(_contact(ps.x, ps.v, ps.rho, ps.vol, ps.flags, m["normal"], m["solver"].sigma,
+                        m["solver"].L, g.count, g.nbr, g.dw, m["n"], m["r0"], m["D"], m["mu"],
+                        dt))
 
 
 def build(cfg: GranularCollapseConfig):
@@ -194,17 +240,23 @@ def build(cfg: GranularCollapseConfig):
     solver.set_stress(initial_stress(cfg, x))
     solver.remember_x0()
     m = dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, fixed=fixed, n_col=n_col, dt=dt,
-             n=n, vp=vp, G=G, lam=lam, r0=cfg.dp, D=cfg.repulsion * cfg.gravity * cfg.height)
+             n=n, vp=vp, G=G, lam=lam, r0=cfg.dp, D=cfg.repulsion * cfg.gravity * cfg.height,
+             mu=math.tan(math.radians(cfg.base_friction_used)))
     boundary_stress(m)
     m["n_rep"] = [0]
+    nrm = np.zeros((n, 2))
+    nrm[fixed & (x[:, 1] < 0), 1] = 1.0          # floor: up
+    nrm[fixed & (x[:, 1] >= 0), 0] = 1.0         # wall: towards +x
+    m["normal"] = ti.Vector.field(2, float, shape=n)
+    m["normal"].from_numpy(nrm.astype(ps.x.to_numpy().dtype))
 
     def walls():
         """Every step between the stress update and the forces (as the old one-pass step had
-        it): the wall stress mirrored from the updated material, then the repulsive kick, so
-        the kick enters the next velocity and position update but not this step's strain."""
+        it): the wall stress mirrored from the updated material, then the contact kick
+        (repulsion and friction), so it enters the next velocity and position update but not
+        this step's strain."""
         boundary_stress(m)
-        if cfg.repulsion > 0:
-            m["n_rep"][0] += repel(m, m["dt"]) > 0
+        m["n_rep"][0] += contact(m, m["dt"]) > 0
 
     solver.stress_hook = walls
     return m
@@ -484,6 +536,10 @@ def parser():
     p.add_argument("--cfl", type=float, default=d.cfl)
     p.add_argument("--viscosity", type=float, default=d.viscosity_alpha, help="artificial viscosity alpha")
     p.add_argument("--art-stress", type=float, default=d.art_stress)
+    p.add_argument("--damping", type=float, default=d.damping,
+                   help="viscous damping -c v [1/s] (default 0: the column stops by friction)")
+    p.add_argument("--base-friction", type=float, default=d.base_friction,
+                   help="floor and wall friction angle [deg] (default: phi; 0 = off)")
     p.add_argument("--frame-dt", type=float, default=d.frame_dt)
     p.add_argument("--stop-at-rest", action="store_true", help="end once the column is at rest")
     p.add_argument("--no-png", action="store_true")
@@ -497,6 +553,7 @@ def _main(argv=None):
                                  dilation=a.dilation, t_end=a.t_end, cfl=a.cfl,
                                  floor_length=a.floor_length,
                                  viscosity_alpha=a.viscosity, art_stress=a.art_stress,
+                                 base_friction=a.base_friction, damping=a.damping,
                                  frame_dt=a.frame_dt, stop_at_rest=a.stop_at_rest,
                                  png=not a.no_png)
     opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=a.out,
