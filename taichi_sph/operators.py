@@ -131,8 +131,16 @@ class Operators:
         for i in range(self.ps.n):
             out[i] = self.grad_scalar(f, i)
 
+    def interpolate(self, f, out):
+        """out_i = the SPH value (eq. 2.4) or the CSPM value (eq. 2.7) of f."""
+        if not self.grid.kernel_values:
+            from .errors import ConfigError
+            raise ConfigError("interpolation needs the kernel values W_ij: build the "
+                              "NeighbourGrid with kernel_values=True")
+        self._interpolate(f, out)
+
     @ti.kernel
-    def interpolate(self, f: ti.template(), out: ti.template()):
+    def _interpolate(self, f: ti.template(), out: ti.template()):
         """SPH value (eq. 2.4) or CSPM value (eq. 2.7)."""
         for i in range(self.ps.n):
             s = 0.0

@@ -77,6 +77,10 @@ class Solid2D:
         self.f_eq = ti.Vector.field(2, float, shape=ps.n)   # constant at-rest boundary tractions / m
         self.sigma0 = ti.Matrix.field(3, 3, float, shape=ps.n)  # initial stress (held components)
         self.art_stress = float(art_stress)
+        if self.art_stress > 0.0 and not grid.kernel_values:
+            from .errors import ConfigError
+            raise ConfigError("art_stress > 0 needs the kernel values W_ij: build the "
+                              "NeighbourGrid with kernel_values=True")
         self.capture, self.capture_eps = bool(capture), float(capture_eps)
         self.plastic = bool(getattr(material, "has_plasticity", False))
         from .kernels import w_np

@@ -25,6 +25,66 @@ def block_solver(x, dp=0.1, kh=2.5):
     return s
 
 
+def _falling_block(kernel_values, art_stress=0.0):
+    """A 12 x 8 Mohr-Coulomb block (dp 0.1 m) on two fixed rows, Lagrangian, under gravity and a
+    side kick: 40 steps with the neighbours rebuilt every step."""
+    from taichi_sph.materials import MohrCoulomb
+    from taichi_sph.neighbours import NeighbourGrid
+    from taichi_sph.operators import Operators
+    from taichi_sph.particles import FLAG_FIXED, ParticleState
+    from taichi_sph.solver2d import Solid2D
+    dp, kh = 0.1, 2.5
+    x = lattice(12, 10, dp)
+    n = len(x)
+    flags = np.where(x[:, 1] < 1.5 * dp, FLAG_FIXED, 0).astype(np.int32)
+    ps = ParticleState(2, n, with_stress=False)
+    ps.from_numpy(x=x, mass=np.full(n, 1900 * dp * dp), rho=np.full(n, 1900.0), flags=flags)
+    grid = NeighbourGrid(2, n, [-1, -1], [3, 3], 0.5 * kh * dp, kernel_values=kernel_values)
+    grid.build(ps.x)
+    ops = Operators(ps, grid, "cspm")
+    ops.bake()
+    s = Solid2D(ps, grid, ops, MohrCoulomb(5e3, 30.0, decomposition="plane_strain"),
+                G=np.full(n, 1e7), lam=np.full(n, 1e7), lagrangian=True, jaumann=True,
+                av_alpha=0.1, art_stress=art_stress, capture=True, dp=dp)
+    v = np.zeros((n, 2))
+    v[flags == 0, 0] = np.linspace(0, 2.0, int((flags == 0).sum()))
+    s.set_velocity(v)
+    for _ in range(40):
+        s.step(1e-4)
+    return s.snapshot()
+
+
+def test_given_a_grid_without_kernel_values_then_the_lagrangian_step_is_bitwise_the_same(ti64):
+    """The slope scene's grid keeps only grad W (``kernel_values=False``, no W store per pair):
+    positions, velocities, stresses and plastic strain after 40 rebuilt steps are identical."""
+    a = _falling_block(True)
+    b = _falling_block(False)
+    for k in ("x", "v", "stress", "plastic_strain"):
+        assert np.array_equal(a[k], b[k]), k
+    assert np.abs(a["v"]).max() > 0.1        # it moved
+
+
+def test_given_a_grid_without_kernel_values_then_what_needs_w_refuses_it(ti64):
+    import taichi as ti
+
+    from taichi_sph.errors import ConfigError
+    from taichi_sph.neighbours import NeighbourGrid
+    from taichi_sph.operators import Operators
+    from taichi_sph.particles import ParticleState
+    x = lattice(6, 6, 0.1)
+    ps = ParticleState(2, len(x), with_stress=False)
+    ps.from_numpy(x=x, mass=np.full(len(x), 19.0), rho=np.full(len(x), 1900.0))
+    grid = NeighbourGrid(2, len(x), [-1, -1], [2, 2], 0.125, kernel_values=False)
+    grid.build(ps.x)
+    ops = Operators(ps, grid, "cspm")
+    ops.bake()
+    f = ti.field(float, shape=len(x))
+    with pytest.raises(ConfigError, match="kernel_values=True"):
+        ops.interpolate(f, f)
+    with pytest.raises(ConfigError, match="kernel_values=True"):
+        _falling_block(False, art_stress=0.3)
+
+
 def lattice(nx, ny, dp, x0=0.0):
     X, Y = np.meshgrid(x0 + np.arange(nx) * dp, np.arange(ny) * dp, indexing="ij")
     return np.stack([X.ravel(), Y.ravel()], 1)

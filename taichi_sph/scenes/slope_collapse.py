@@ -73,7 +73,9 @@ def build(cfg: SlopeConfig, motion):
     h = 0.5 * cfg.kh * cfg.dp
     top = cfg.foundation_height + cfg.slope_height
     pad = 4 * cfg.dp + 2 * h
-    grid = NeighbourGrid(2, n, [-pad, -pad], [cfg.length + pad, top + 0.5 * top + pad], h)
+    # W_ij itself is read only by the artificial stress; the step needs only its gradient
+    grid = NeighbourGrid(2, n, [-pad, -pad], [cfg.length + pad, top + 0.5 * top + pad], h,
+                         kernel_values=cfg.art_stress > 0)
     grid.build(ps.x)
     ops = Operators(ps, grid, cfg.method)
     ops.bake()
