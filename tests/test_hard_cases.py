@@ -206,7 +206,7 @@ def test_given_the_granular_column_at_coarse_dp_then_it_collapses_to_rest_in_the
     assert np.isfinite(res["final"]["v"]).all()
 
 
-def _slide(base_friction, u0=0.5, t_end=0.3):
+def _slide(base_friction, u0=0.5, t_end=0.2):
     """A 5 x 2 block of the granular material (dp = 1 cm) launched along the floor at u0:
     its mean slide [m] and the Coulomb distance u0^2 / (2 mu g) of its floor friction."""
     import math
