@@ -155,3 +155,21 @@ def test_given_quick_slope_gravity_then_every_case_has_a_history_and_the_weak_on
     assert set(last) == {"peak", "residual", "weak"}
     assert last["peak"] < last["residual"] < last["weak"]
     assert (tmp_path / "slope_gravity.png").stat().st_size > 10_000
+
+
+def test_given_the_gradient_experiment_at_dp_1m_then_it_reports_eta_for_the_cubic_interior():
+    """benchmarks/ground_gradient_experiment.py (issue 4's dispersion experiment), 1 s at
+    dp = 1 m: the cubic weights go to the interior rows only and eta comes out finite; a bad
+    kh is refused with one error line."""
+    import re
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "ground_gradient_experiment.py"),
+                        "--dp", "1", "--t-end", "1", "--threads", "2", "--no-progress"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    m = re.search(r"cubic gradient weights on (\d+) of (\d+) particles", r.stdout)
+    assert m and 0 < int(m.group(1)) < int(m.group(2))
+    e = re.search(r"eta (\S+) \[0,0.25\] (\S+) \[0,0.5\] (\S+) \[0,1\]", r.stdout)
+    assert e and all(math.isfinite(float(g)) for g in e.groups()), r.stdout
+    bad = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "ground_gradient_experiment.py"),
+                          "--kh", "2.0"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert bad.returncode == 2 and "kh >= 2.5" in bad.stderr and "Traceback" not in bad.stderr
