@@ -30,7 +30,9 @@ class GranularCollapseConfig(_Config):
     it for phi = 19.8 deg, whose active coefficient is 0.49).
 
     Numerics: method sph or cspm; dp [m]; kh: support radius / dp (h = kh dp / 2); cfl: dt over
-    dp / Vp; viscosity_alpha, viscosity_beta: Monaghan artificial viscosity; art_stress:
+    dp / Vp; viscosity_alpha, viscosity_beta: Monaghan artificial viscosity (viscosity_receding:
+    acting on separating pairs too, not only on approaching ones as Monaghan's switch has it);
+    art_stress:
     Gray-Monaghan artificial stress epsilon (0 = off); damping: viscous damping c [1/s]
     (0 = none: the column must stop by friction alone); capture: make the captured free-surface
     particles stress-free (eqs. 3.6-3.7) with threshold capture_eps on |psi| h (off by default:
@@ -65,6 +67,7 @@ class GranularCollapseConfig(_Config):
     cfl: float = 0.3
     viscosity_alpha: float = 0.1
     viscosity_beta: float = 0.0
+    viscosity_receding: bool = False
     art_stress: float = 0.0
     damping: float = 0.0
     capture: bool = False
@@ -107,7 +110,7 @@ class GranularCollapseConfig(_Config):
                      "rest_hold", "rest_min_t", "repulsion"):
             _nonneg(name, getattr(self, name))
         _positive("capture_eps", self.capture_eps)
-        for name in ("stop_at_rest", "png", "capture"):
+        for name in ("stop_at_rest", "png", "capture", "viscosity_receding"):
             _flag(name, getattr(self, name))
         for name, length in (("width", self.width), ("height", self.height)):
             _divides(name, length, self.dp, unit="particles")

@@ -53,7 +53,8 @@ from .particles import FLAG_BOUNDARY, FLAG_FIXED, FLAG_ROLLER_X, FLAG_ROLLER_Y, 
 @ti.data_oriented
 class Solid2D:
     def __init__(self, ps, grid, ops, material, *, G, lam, lagrangian=False, jaumann=False,
-                 damping=0.0, gravity=9.80665, av_alpha=0.0, av_beta=0.0, art_stress=0.0,
+                 damping=0.0, gravity=9.80665, av_alpha=0.0, av_beta=0.0, av_receding=False,
+                 art_stress=0.0,
                  lap_alpha=0.0, momentum="symmetric",
                  capture=False, capture_eps=0.5, motion_acc=None, motion_dt=0.01, dp=1.0,
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
@@ -69,6 +70,9 @@ class Solid2D:
         self.damping_f[None] = float(damping)
         self.rebuild_every = 1
         self.av_alpha, self.av_beta = float(av_alpha), float(av_beta)
+        # Monaghan's viscosity acts on approaching pairs only (its shock-capturing switch);
+        # av_receding: on separating pairs as well (a linear pair viscosity, compile-time)
+        self.av_receding = bool(av_receding)
         self.lap_alpha = float(lap_alpha)
         if momentum not in ("symmetric", "difference"):
             from .errors import ConfigError
@@ -469,8 +473,11 @@ class Solid2D:
                         (xij.norm_sqr() + 0.01 * self.h * self.h) * (self.ps.v[i] - self.ps.v[j])
                 if ti.static(self.av_alpha > 0.0):
                     # Monaghan's viscosity, acting only on approaching pairs (mu = 0 otherwise)
+                    # unless av_receding
                     xij = self.ps.x[i] - self.ps.x[j]
-                    vx = ti.min((self.ps.v[i] - self.ps.v[j]).dot(xij), 0.0)
+                    vx = (self.ps.v[i] - self.ps.v[j]).dot(xij)
+                    if ti.static(not self.av_receding):
+                        vx = ti.min(vx, 0.0)
                     mu = self.h * vx / (xij.norm_sqr() + 0.01 * self.h * self.h)
                     cbar = 0.5 * (self.cp[i] + self.cp[j])
                     rbar = 0.5 * (self.ps.rho[i] + self.ps.rho[j])

@@ -235,6 +235,7 @@ def build(cfg: GranularCollapseConfig):
     solver = Solid2D(ps, grid, ops, material, G=np.full(n, G), lam=np.full(n, lam),
                      lagrangian=True, jaumann=True, damping=cfg.damping, gravity=cfg.gravity,
                      av_alpha=cfg.viscosity_alpha, av_beta=cfg.viscosity_beta,
+                     av_receding=cfg.viscosity_receding,
                      art_stress=cfg.art_stress, capture=cfg.capture, capture_eps=cfg.capture_eps,
                      motion_acc=None, dp=cfg.dp)
     solver.set_stress(initial_stress(cfg, x))
@@ -535,6 +536,8 @@ def parser():
                    help="floor (and domain) length from the wall [m]")
     p.add_argument("--cfl", type=float, default=d.cfl)
     p.add_argument("--viscosity", type=float, default=d.viscosity_alpha, help="artificial viscosity alpha")
+    p.add_argument("--viscosity-receding", action="store_true",
+                   help="the artificial viscosity on separating pairs too (default: approaching only)")
     p.add_argument("--art-stress", type=float, default=d.art_stress)
     p.add_argument("--damping", type=float, default=d.damping,
                    help="viscous damping -c v [1/s] (default 0: the column stops by friction)")
@@ -554,6 +557,7 @@ def _main(argv=None):
                                  floor_length=a.floor_length,
                                  viscosity_alpha=a.viscosity, art_stress=a.art_stress,
                                  base_friction=a.base_friction, damping=a.damping,
+                                 viscosity_receding=a.viscosity_receding,
                                  frame_dt=a.frame_dt, stop_at_rest=a.stop_at_rest,
                                  png=not a.no_png)
     opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=a.out,
