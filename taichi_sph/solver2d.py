@@ -481,7 +481,9 @@ class Solid2D:
                     mu = self.h * vx / (xij.norm_sqr() + 0.01 * self.h * self.h)
                     cbar = 0.5 * (self.cp[i] + self.cp[j])
                     rbar = 0.5 * (self.ps.rho[i] + self.ps.rho[j])
-                    pi_ij = (-self.av_alpha * cbar * mu + self.av_beta * mu * mu) / rbar
+                    # -beta mu |mu| is Monaghan's +beta mu^2 where mu < 0 (to the last bit) and
+                    # stays dissipative for separating pairs
+                    pi_ij = (-self.av_alpha * cbar * mu - self.av_beta * mu * ti.abs(mu)) / rbar
                     extra -= self.ps.mass[j] * pi_ij * dwk
                 if ti.static(self.art_stress > 0.0):
                     fij = self.grid.w[i, k] / self.w_dp

@@ -327,11 +327,12 @@ def test_given_one_or_four_worker_threads_then_the_slope_run_is_bitwise_the_same
         assert np.array_equal(frames[0][k], frames[1][k]), k
 
 
-@pytest.mark.parametrize("receding", [False, True])
-def test_given_two_particles_separating_then_only_the_receding_viscosity_slows_them(ti64, receding):
+@pytest.mark.parametrize("receding,beta", [(False, 0.0), (True, 0.0), (True, 1.0)])
+def test_given_two_particles_separating_then_only_the_receding_viscosity_slows_them(ti64, receding,
+                                                                                    beta):
     """Monaghan's viscosity has a switch: it acts on approaching pairs only. With
     ``av_receding`` it acts on separating pairs too (the granular scene's
-    ``--viscosity-receding``)."""
+    ``--viscosity-receding``), its quadratic beta term braking them as well."""
     from taichi_sph.materials import LinearElastic
     from taichi_sph.neighbours import NeighbourGrid
     from taichi_sph.operators import Operators
@@ -346,14 +347,15 @@ def test_given_two_particles_separating_then_only_the_receding_viscosity_slows_t
     ops = Operators(ps, grid, "sph")
     ops.bake()
     s = Solid2D(ps, grid, ops, LinearElastic(), G=np.full(2, 1e-6), lam=np.full(2, 1e-6),
-                lagrangian=True, gravity=0.0, av_alpha=1.0, av_receding=receding, dp=dp)
+                lagrangian=True, gravity=0.0, av_alpha=1.0, av_beta=beta, av_receding=receding,
+                dp=dp)
     s.cp.from_numpy(np.full(2, 100.0))       # the viscosity's sound speed
     s.set_velocity(np.array([[-0.1, 0.0], [0.1, 0.0]]))
     for _ in range(20):
         s.step(1e-4)
     v = s.snapshot()["v"]
     rel = v[1, 0] - v[0, 0]
-    print(f"receding={receding}: relative velocity 0.2 -> {rel:.4f} m/s")
+    print(f"receding={receding} beta={beta}: relative velocity 0.2 -> {rel:.4f} m/s")
     if receding:
         assert rel < 0.19
     else:
