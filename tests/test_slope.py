@@ -7,19 +7,29 @@ import numpy as np
 import pytest
 
 
-def block_solver(x, dp=0.1, kh=2.5):
-    from taichi_sph.materials import LinearElastic
+def particle_set(x, dp=0.1, kh=2.5, method="cspm", flags=None, kernel_values=True):
+    """(ParticleState, NeighbourGrid, Operators) of positions x: rho 1900 kg/m^3, a box 1 m
+    beyond them, neighbours built and the operators baked."""
     from taichi_sph.neighbours import NeighbourGrid
     from taichi_sph.operators import Operators
     from taichi_sph.particles import ParticleState
-    from taichi_sph.solver2d import Solid2D
     n = len(x)
     ps = ParticleState(2, n, with_stress=False)
-    ps.from_numpy(x=x, mass=np.full(n, 1900 * dp * dp), rho=np.full(n, 1900.0))
-    grid = NeighbourGrid(2, n, x.min(0) - 1, x.max(0) + 1, 0.5 * kh * dp)
+    extra = {} if flags is None else dict(flags=flags)
+    ps.from_numpy(x=x, mass=np.full(n, 1900 * dp * dp), rho=np.full(n, 1900.0), **extra)
+    grid = NeighbourGrid(2, n, x.min(0) - 1, x.max(0) + 1, 0.5 * kh * dp,
+                         kernel_values=kernel_values)
     grid.build(ps.x)
-    ops = Operators(ps, grid, "cspm")
+    ops = Operators(ps, grid, method)
     ops.bake()
+    return ps, grid, ops
+
+
+def block_solver(x, dp=0.1, kh=2.5):
+    from taichi_sph.materials import LinearElastic
+    from taichi_sph.solver2d import Solid2D
+    n = len(x)
+    ps, grid, ops = particle_set(x, dp, kh)
     s = Solid2D(ps, grid, ops, LinearElastic(), G=np.full(n, 1e6), lam=np.full(n, 1e6), capture=True,
                 capture_eps=0.5, dp=dp)
     return s
@@ -29,20 +39,13 @@ def _falling_block(kernel_values, art_stress=0.0):
     """A 12 x 8 Mohr-Coulomb block (dp 0.1 m) on two fixed rows, Lagrangian, under gravity and a
     side kick: 40 steps with the neighbours rebuilt every step."""
     from taichi_sph.materials import MohrCoulomb
-    from taichi_sph.neighbours import NeighbourGrid
-    from taichi_sph.operators import Operators
-    from taichi_sph.particles import FLAG_FIXED, ParticleState
+    from taichi_sph.particles import FLAG_FIXED
     from taichi_sph.solver2d import Solid2D
-    dp, kh = 0.1, 2.5
+    dp = 0.1
     x = lattice(12, 10, dp)
     n = len(x)
     flags = np.where(x[:, 1] < 1.5 * dp, FLAG_FIXED, 0).astype(np.int32)
-    ps = ParticleState(2, n, with_stress=False)
-    ps.from_numpy(x=x, mass=np.full(n, 1900 * dp * dp), rho=np.full(n, 1900.0), flags=flags)
-    grid = NeighbourGrid(2, n, [-1, -1], [3, 3], 0.5 * kh * dp, kernel_values=kernel_values)
-    grid.build(ps.x)
-    ops = Operators(ps, grid, "cspm")
-    ops.bake()
+    ps, grid, ops = particle_set(x, dp, flags=flags, kernel_values=kernel_values)
     s = Solid2D(ps, grid, ops, MohrCoulomb(5e3, 30.0, decomposition="plane_strain"),
                 G=np.full(n, 1e7), lam=np.full(n, 1e7), lagrangian=True, jaumann=True,
                 av_alpha=0.1, art_stress=art_stress, capture=True, dp=dp)
@@ -68,16 +71,8 @@ def test_given_a_grid_without_kernel_values_then_what_needs_w_refuses_it(ti64):
     import taichi as ti
 
     from taichi_sph.errors import ConfigError
-    from taichi_sph.neighbours import NeighbourGrid
-    from taichi_sph.operators import Operators
-    from taichi_sph.particles import ParticleState
     x = lattice(6, 6, 0.1)
-    ps = ParticleState(2, len(x), with_stress=False)
-    ps.from_numpy(x=x, mass=np.full(len(x), 19.0), rho=np.full(len(x), 1900.0))
-    grid = NeighbourGrid(2, len(x), [-1, -1], [2, 2], 0.125, kernel_values=False)
-    grid.build(ps.x)
-    ops = Operators(ps, grid, "cspm")
-    ops.bake()
+    _, _, ops = particle_set(x, kernel_values=False)
     f = ti.field(float, shape=len(x))
     with pytest.raises(ConfigError, match="kernel_values=True"):
         ops.interpolate(f, f)
@@ -334,18 +329,10 @@ def test_given_two_particles_separating_then_only_the_receding_viscosity_slows_t
     ``av_receding`` it acts on separating pairs too (the granular scene's
     ``--viscosity-receding``), its quadratic beta term braking them as well."""
     from taichi_sph.materials import LinearElastic
-    from taichi_sph.neighbours import NeighbourGrid
-    from taichi_sph.operators import Operators
-    from taichi_sph.particles import ParticleState
     from taichi_sph.solver2d import Solid2D
     dp = 0.1
     x = np.array([[0.0, 0.0], [dp, 0.0]])
-    ps = ParticleState(2, 2, with_stress=False)
-    ps.from_numpy(x=x, mass=np.full(2, 19.0), rho=np.full(2, 1900.0))
-    grid = NeighbourGrid(2, 2, [-1, -1], [1, 1], 0.125)
-    grid.build(ps.x)
-    ops = Operators(ps, grid, "sph")
-    ops.bake()
+    ps, grid, ops = particle_set(x, dp, method="sph")
     s = Solid2D(ps, grid, ops, LinearElastic(), G=np.full(2, 1e-6), lam=np.full(2, 1e-6),
                 lagrangian=True, gravity=0.0, av_alpha=1.0, av_beta=beta, av_receding=receding,
                 dp=dp)
