@@ -89,11 +89,17 @@ class NeighbourGrid:
 
     @ti.func
     def bin_func(self, x: ti.template(), n: ti.i32):
-        """Steps 1-3, as top-level loops of the calling kernel (call it at kernel scope)."""
+        """Steps 1-3, as top-level loops of the calling kernel (call it at kernel scope).
+        Every loop is serial: each is a few operations per particle or cell, and a parallel
+        loop's start (waking the worker threads) costs more than that on a virtual machine
+        (~0.1 ms each, measured); serial also keeps the counting sort deterministic."""
+        ti.loop_config(serialize=True)
         for e in range(3):
             self.err[e] = 0
-        for c in self.cell_count:
+        ti.loop_config(serialize=True)
+        for c in range(self.n_cells):
             self.cell_count[c] = 0
+        ti.loop_config(serialize=True)
         for i in range(n):
             p = x[i]
             c = self.cell_coord(p)
@@ -106,19 +112,20 @@ class NeighbourGrid:
             if inside:
                 f = self.flat(c)
                 self.cell_of[i] = f
-                ti.atomic_add(self.cell_count[f], 1)
+                self.cell_count[f] += 1
             else:
                 self.cell_of[i] = -1
                 if ti.atomic_max(self.err[0], ERR_OUTSIDE) < ERR_OUTSIDE:
                     self.err[1] = i
-        # exclusive prefix sum and counting sort, serial for determinism
+        # exclusive prefix sum and counting sort
         ti.loop_config(serialize=True)
         for c in range(self.n_cells + 1):
             if c == 0:
                 self.cell_start[0] = 0
             else:
                 self.cell_start[c] = self.cell_start[c - 1] + self.cell_count[c - 1]
-        for c in self.cell_count:
+        ti.loop_config(serialize=True)
+        for c in range(self.n_cells):
             self.cell_count[c] = 0
         ti.loop_config(serialize=True)
         for i in range(n):

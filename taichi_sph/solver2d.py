@@ -69,6 +69,8 @@ class Solid2D:
         self.damping_f = ti.field(float, shape=())
         self.damping_f[None] = float(damping)
         self.rebuild_every = 1
+        # pass 2's per-particle update loop runs serially (compile-time; see _pass2)
+        self.serial_update = True
         self.av_alpha, self.av_beta = float(av_alpha), float(av_beta)
         # Monaghan's viscosity acts on approaching pairs only (its shock-capturing switch);
         # av_receding: on separating pairs as well (a linear pair viscosity, compile-time)
@@ -384,72 +386,87 @@ class Solid2D:
         rebuild: recompute the neighbours within 2h from the candidates (lagrangian only);
         rebin: first bin the grid and list the candidates within 2h + skin; advance: update the
         stress with dt (False: only refresh P and the boundary values). Returns the grid's error
-        code (0 = none)."""
-        if ti.static(rebin):
-            self.grid.bin_func(self.ps.x, self.n)
-            R = ti.static(self.rings)
-            for i in range(self.n):
-                xi = self.ps.x[i]
-                self.x_bin[i] = xi
-                c = 0
-                if self.grid.cell_of[i] >= 0:
-                    base = self.grid.cell_coord(xi)
-                    for off in ti.grouped(ti.ndrange((-R, R + 1), (-R, R + 1))):
-                        s0, s1 = self.grid.cell_span(base + off)
-                        for q in range(s0, s1):
-                            j = self.grid.sorted_idx[q]
-                            if (xi - self.ps.x[j]).norm_sqr() < self.rc2:
-                                self.cand[i, ti.min(c, self.max_cand - 1)] = j
-                                c += 1
-                self.ncand[i] = ti.min(c, self.max_cand)
-                if c > self.max_cand:
-                    ti.atomic_max(self.grid.err[2], c)
-                    if ti.atomic_max(self.grid.err[0], ERR_CANDIDATES) < ERR_CANDIDATES:
-                        self.grid.err[1] = i
+        code (0 = none). With rebin, the candidates of particle i are listed in the same
+        parallel loop as its sweep (they depend only on the binning), so a step costs one
+        parallel loop start here either way."""
         if ti.static(rebuild):
             self.ops.n_fallback[None] = 0
-        s2max = self.grid.support * self.grid.support
-        for i in range(self.n_own):
-            xi, vi = self.ps.x[i], self.ps.v[i]
-            Gv = ti.Matrix.zero(float, 2, 2)        # sum_j V_j (v_j - v_i) (x) grad_i W_ij
-            if ti.static(self.lagrangian and rebuild):
-                A = ti.Matrix.zero(float, 2, 2)
-                p = ti.Vector.zero(float, 2)
-                k = 0
-                for q in range(self.ncand[i]):
-                    j = self.cand[i, q]
-                    rij = xi - self.ps.x[j]
-                    r2 = rij.norm_sqr()
-                    if r2 < s2max:
-                        g = self.ps.vol[j] * self.grid.store(i, k, j, rij, ti.sqrt(r2))
-                        k += 1
-                        A -= g.outer_product(rij)
-                        p -= g
-                        Gv += (self.ps.v[j] - vi).outer_product(g)
-                self.grid.finish(i, k)
-                self.set_geometry(i, A, p)
-            if ti.static(advance and not (self.lagrangian and rebuild)):
-                for k in range(self.grid.count[i]):
-                    j = self.grid.nbr[i, k]
-                    Gv += (self.ps.v[j] - vi).outer_product(self.ps.vol[j] * self.grid.dw[i, k])
-            if ti.static(advance):
-                L2 = Gv @ self.L[i].transpose()     # (grad v)_ab = d v_a / d x_b
-                D = ti.Matrix([[L2[0, 0], 0.5 * (L2[0, 1] + L2[1, 0]), 0.0],
-                               [0.5 * (L2[0, 1] + L2[1, 0]), L2[1, 1], 0.0],
-                               [0.0, 0.0, 0.0]])
-                s = self.sigma[i]
-                if ti.static(self.jaumann):
-                    w = 0.5 * (L2[0, 1] - L2[1, 0])
-                    Wm = ti.Matrix([[0.0, w, 0.0], [-w, 0.0, 0.0], [0.0, 0.0, 0.0]])
-                    s = s + dt * (Wm @ s - s @ Wm)
-                s_new, deps_p, y_new = self.mat.update(s, D * dt, self.G[i], self.lam[i],
-                                                       self.yielded[i])
-                if ti.static(self.plastic):
-                    self.eps_p[i] += ti.sqrt(2.0 / 3.0 * (deps_p * deps_p).sum())
-                    self.yielded[i] = y_new
-                self.sigma[i] = s_new
-            self.finish_stress(i)
+        if ti.static(rebin):
+            self.grid.bin_func(self.ps.x, self.n)
+            for i in range(self.n):
+                self._candidates(i)
+                if i < self.n_own:
+                    self._sweep(i, dt, rebuild, advance)
+        else:
+            for i in range(self.n_own):
+                self._sweep(i, dt, rebuild, advance)
         return self.grid.err[0]
+
+    @ti.func
+    def _candidates(self, i):
+        """List the particles within 2h + skin of i from the binning (Verlet candidates)."""
+        R = ti.static(self.rings)
+        xi = self.ps.x[i]
+        self.x_bin[i] = xi
+        c = 0
+        if self.grid.cell_of[i] >= 0:
+            base = self.grid.cell_coord(xi)
+            for off in ti.grouped(ti.ndrange((-R, R + 1), (-R, R + 1))):
+                s0, s1 = self.grid.cell_span(base + off)
+                for q in range(s0, s1):
+                    j = self.grid.sorted_idx[q]
+                    if (xi - self.ps.x[j]).norm_sqr() < self.rc2:
+                        self.cand[i, ti.min(c, self.max_cand - 1)] = j
+                        c += 1
+        self.ncand[i] = ti.min(c, self.max_cand)
+        if c > self.max_cand:
+            ti.atomic_max(self.grid.err[2], c)
+            if ti.atomic_max(self.grid.err[0], ERR_CANDIDATES) < ERR_CANDIDATES:
+                self.grid.err[1] = i
+
+    @ti.func
+    def _sweep(self, i, dt, rebuild: ti.template(), advance: ti.template()):
+        """Particle i's sweep of its neighbours (steps 1-3)."""
+        s2max = self.grid.support * self.grid.support
+        xi, vi = self.ps.x[i], self.ps.v[i]
+        Gv = ti.Matrix.zero(float, 2, 2)        # sum_j V_j (v_j - v_i) (x) grad_i W_ij
+        if ti.static(self.lagrangian and rebuild):
+            A = ti.Matrix.zero(float, 2, 2)
+            p = ti.Vector.zero(float, 2)
+            k = 0
+            for q in range(self.ncand[i]):
+                j = self.cand[i, q]
+                rij = xi - self.ps.x[j]
+                r2 = rij.norm_sqr()
+                if r2 < s2max:
+                    g = self.ps.vol[j] * self.grid.store(i, k, j, rij, ti.sqrt(r2))
+                    k += 1
+                    A -= g.outer_product(rij)
+                    p -= g
+                    Gv += (self.ps.v[j] - vi).outer_product(g)
+            self.grid.finish(i, k)
+            self.set_geometry(i, A, p)
+        if ti.static(advance and not (self.lagrangian and rebuild)):
+            for k in range(self.grid.count[i]):
+                j = self.grid.nbr[i, k]
+                Gv += (self.ps.v[j] - vi).outer_product(self.ps.vol[j] * self.grid.dw[i, k])
+        if ti.static(advance):
+            L2 = Gv @ self.L[i].transpose()     # (grad v)_ab = d v_a / d x_b
+            D = ti.Matrix([[L2[0, 0], 0.5 * (L2[0, 1] + L2[1, 0]), 0.0],
+                           [0.5 * (L2[0, 1] + L2[1, 0]), L2[1, 1], 0.0],
+                           [0.0, 0.0, 0.0]])
+            s = self.sigma[i]
+            if ti.static(self.jaumann):
+                w = 0.5 * (L2[0, 1] - L2[1, 0])
+                Wm = ti.Matrix([[0.0, w, 0.0], [-w, 0.0, 0.0], [0.0, 0.0, 0.0]])
+                s = s + dt * (Wm @ s - s @ Wm)
+            s_new, deps_p, y_new = self.mat.update(s, D * dt, self.G[i], self.lam[i],
+                                                   self.yielded[i])
+            if ti.static(self.plastic):
+                self.eps_p[i] += ti.sqrt(2.0 / 3.0 * (deps_p * deps_p).sum())
+                self.yielded[i] = y_new
+            self.sigma[i] = s_new
+        self.finish_stress(i)
 
     @ti.kernel
     def _pass2(self, t: float, dt: float, record: ti.i32, rec_index: ti.i32) -> float:
@@ -461,26 +478,27 @@ class Solid2D:
         for i in range(self.n_own):
             f = self.stress_self(i)
             extra = ti.Vector.zero(float, 2)
+            xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.ps.rho[i]
             for k in range(self.grid.count[i]):
                 j = self.grid.nbr[i, k]
                 dwk = self.grid.dw[i, k]
                 f += self.stress_pair(i, j, dwk)
                 # j = i adds nothing below (x_ii = 0, grad W_ii = 0); no branches in the sweep
                 if ti.static(self.lap_alpha > 0.0):
-                    xij = self.ps.x[i] - self.ps.x[j]
-                    nu = self.lap_alpha * self.h * 0.5 * (self.cp[i] + self.cp[j])
+                    xij = xi - self.ps.x[j]
+                    nu = self.lap_alpha * self.h * 0.5 * (cpi + self.cp[j])
                     extra += 2.0 * nu * self.ps.vol[j] * xij.dot(dwk) / \
-                        (xij.norm_sqr() + 0.01 * self.h * self.h) * (self.ps.v[i] - self.ps.v[j])
+                        (xij.norm_sqr() + 0.01 * self.h * self.h) * (vi - self.ps.v[j])
                 if ti.static(self.av_alpha > 0.0):
                     # Monaghan's viscosity, acting only on approaching pairs (mu = 0 otherwise)
                     # unless av_receding
-                    xij = self.ps.x[i] - self.ps.x[j]
-                    vx = (self.ps.v[i] - self.ps.v[j]).dot(xij)
+                    xij = xi - self.ps.x[j]
+                    vx = (vi - self.ps.v[j]).dot(xij)
                     if ti.static(not self.av_receding):
                         vx = ti.min(vx, 0.0)
                     mu = self.h * vx / (xij.norm_sqr() + 0.01 * self.h * self.h)
-                    cbar = 0.5 * (self.cp[i] + self.cp[j])
-                    rbar = 0.5 * (self.ps.rho[i] + self.ps.rho[j])
+                    cbar = 0.5 * (cpi + self.cp[j])
+                    rbar = 0.5 * (rhoi + self.ps.rho[j])
                     # -beta mu |mu| is Monaghan's +beta mu^2 where mu < 0 (to the last bit) and
                     # stays dissipative for separating pairs
                     pi_ij = (-self.av_alpha * cbar * mu - self.av_beta * mu * ti.abs(mu)) / rbar
@@ -491,6 +509,9 @@ class Solid2D:
                     extra += self.ps.mass[j] * f4 * ((self.rstress[i] + self.rstress[j]) @ dwk)
             self.acc[i] = f / self.ps.rho[i] + ti.Vector([-ag, -self.gravity]) \
                 - self.damping_f[None] * self.ps.v[i] + self.f_eq[i] + extra
+        # a few flops per particle: serial on the launching thread, which is cheaper than
+        # waking the worker threads (~0.1 ms per parallel loop on a virtual machine)
+        ti.loop_config(serialize=ti.static(self.serial_update))
         for i in range(self.n_own):
             fl = self.ps.flags[i]
             v = self.ps.v[i] + dt * self.acc[i]

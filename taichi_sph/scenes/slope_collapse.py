@@ -191,7 +191,7 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
     return dict(hist={k: np.asarray(v) for k, v in hist.items()}, probes=probes, final=final,
                 dt=dt, n_steps=n_settle + n_shake, n_settle=n_settle, wall_s=wall - render_s,
                 render_s=render_s, compile_s=compile_s, n_particles=m["n"], motion=motion,
-                n_frames=n_frames, mat=m["mat"], crest=m["crest"],
+                n_frames=n_frames, mat=m["mat"], crest=m["crest"], n_bins=s.n_bins,
                 mass=s.particle_array(m["ps"].mass))
 
 
@@ -336,7 +336,8 @@ def _main(argv=None):
           f"({res['n_settle']} settling)")
     print(f"  compile {res['compile_s']:.1f} s, simulation {res['wall_s']:.1f} s "
           f"({res['n_particles'] * res['n_steps'] / max(res['wall_s'], 1e-9):.3g} particle-steps/s), "
-          f"rendering {res['render_s']:.1f} s, total {res['total_s']:.1f} s")
+          f"rendering {res['render_s']:.1f} s, total {res['total_s']:.1f} s; neighbour grid "
+          f"binned {res['n_bins']} times (Verlet skin)")
     print(f"  crest displacement at the end: dx={d[0]:+.3f} m, dy={d[1]:+.3f} m; "
           f"{res['n_frames']} HDF5 frames")
     for p in [res["path"], res["video"], *res["snapshots"], res["crest_png"]]:
