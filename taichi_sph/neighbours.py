@@ -29,12 +29,21 @@ ERR_NONE, ERR_OUTSIDE, ERR_OVERFLOW, ERR_NAN, ERR_CANDIDATES = 0, 1, 2, 3, 4
 @ti.data_oriented
 class NeighbourGrid:
     def __init__(self, dim: int, n: int, lo, hi, h: float, max_neighbours: int | None = None,
-                 cell_size: float | None = None, kernel_values: bool = True):
+                 cell_size: float | None = None, kernel_values: bool = True,
+                 dp: float | None = None):
         """``kernel_values=False``: the search stores only the neighbours and grad W, not W
         itself (``w`` is then not kept; what reads it - interpolation, Shepard sums, the
         artificial stress - refuses such a grid). A Lagrangian solid that needs only
         gradients saves a store per pair and step (pass 1 of the slope step 13 % faster at
-        its fastest)."""
+        its fastest).
+
+        ``max_neighbours``: the per-particle capacity (more within 2h raises
+        :class:`NeighbourError`). Default: with the lattice spacing ``dp`` given, twice the
+        count of a full lattice within the support plus 8 (a neighbourhood would have to be
+        squeezed to half its area to overflow); without it, the count at kh = 4 with 50 %
+        headroom. A tight capacity keeps each particle's row of neighbours short, which the
+        sweeps read faster (slope step: pass 1 about 6 % and pass 2 about 8 % faster at their
+        fastest with 48 slots instead of 84)."""
         self.dim, self.n, self.h = dim, int(n), float(h)
         self.kernel_values = bool(kernel_values)
         self.support = 2.0 * self.h
@@ -49,10 +58,16 @@ class NeighbourGrid:
         self.ncell = tuple(int(c) for c in ncell)
         self.n_cells = int(np.prod(ncell))
         if max_neighbours is None:
-            # a full lattice at dp = support / kh, kh <= 4, with 50 % headroom
-            r = 4.0
+            if dp is not None:
+                if not dp > 0:
+                    raise NeighbourError(f"lattice spacing dp={dp} must be positive")
+                # twice a full lattice of spacing dp within the support
+                r, headroom = self.support / float(dp), 2.0
+            else:
+                # a full lattice at dp = support / kh, kh <= 4, with 50 % headroom
+                r, headroom = 4.0, 1.5
             vol = {1: 2 * r, 2: math.pi * r * r, 3: 4.0 / 3.0 * math.pi * r ** 3}[dim]
-            max_neighbours = int(1.5 * vol) + 8
+            max_neighbours = int(headroom * vol) + 8
         self.max_neighbours = int(max_neighbours)
         self._lo = ti.Vector(self.lo.tolist())
         self._ncell = ti.Vector(list(self.ncell), dt=ti.i32)

@@ -70,3 +70,24 @@ def test_given_overfull_support_when_built_then_it_raises_instead_of_dropping(ti
     grid = NeighbourGrid(2, n, [0, 0], [1, 1], 0.05, max_neighbours=32)
     with pytest.raises(NeighbourError, match="max_neighbours=32"):
         grid.build(ps.x)
+
+
+def test_given_lattice_spacing_when_sized_then_twice_the_lattice_fits_and_a_squeeze_raises(ti64):
+    from taichi_sph.neighbours import NeighbourGrid
+    from taichi_sph.particles import ParticleState
+    dp, h = 0.1, 0.125                       # kh = 2.5: 21 lattice neighbours in the support
+    g = np.arange(-6, 7) * dp
+    x = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    n = len(x)
+    grid = NeighbourGrid(2, n, [-1, -1], [1, 1], h, dp=dp)
+    assert grid.max_neighbours == int(2 * np.pi * 2.5 ** 2) + 8
+    ps = ParticleState(2, n, with_stress=False)
+    ps.from_numpy(x=x)
+    grid.build(ps.x)
+    assert grid.count.to_numpy().max() == 21
+    # the same lattice squeezed to 0.6 of its spacing: 2.8 times the neighbours, over capacity
+    ps.from_numpy(x=0.6 * x)
+    with pytest.raises(NeighbourError, match=f"max_neighbours={grid.max_neighbours}"):
+        grid.build(ps.x)
+    with pytest.raises(NeighbourError, match="dp=0"):
+        NeighbourGrid(2, n, [-1, -1], [1, 1], h, dp=0.0)

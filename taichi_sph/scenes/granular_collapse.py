@@ -223,7 +223,7 @@ def build(cfg: GranularCollapseConfig):
     ps.from_numpy(x=x, mass=np.full(n, cfg.density * cfg.dp ** 2), rho=np.full(n, cfg.density),
                   flags=flags, material=fixed.astype(np.int32))
     h = 0.5 * cfg.kh * cfg.dp
-    grid = NeighbourGrid(2, n, lo, hi, h)
+    grid = NeighbourGrid(2, n, lo, hi, h, dp=cfg.dp)
     grid.build(ps.x)
     ops = Operators(ps, grid, cfg.method)
     ops.bake()

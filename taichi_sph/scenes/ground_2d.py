@@ -74,7 +74,7 @@ def build(cfg: Ground2DConfig, motion):
                   flags=flags)
     h = 0.5 * cfg.kh * cfg.dp
     pad = 2 * h + cfg.dp
-    grid = NeighbourGrid(2, n, [-pad, -pad], [cfg.width + pad, cfg.height + pad], h)
+    grid = NeighbourGrid(2, n, [-pad, -pad], [cfg.width + pad, cfg.height + pad], h, dp=cfg.dp)
     grid.build(ps.x)
     ops = Operators(ps, grid, cfg.method)
     ops.bake()

@@ -75,7 +75,7 @@ def build(cfg: SlopeConfig, motion):
     pad = 4 * cfg.dp + 2 * h
     # W_ij itself is read only by the artificial stress; the step needs only its gradient
     grid = NeighbourGrid(2, n, [-pad, -pad], [cfg.length + pad, top + 0.5 * top + pad], h,
-                         kernel_values=cfg.art_stress > 0)
+                         kernel_values=cfg.art_stress > 0, dp=cfg.dp)
     grid.build(ps.x)
     ops = Operators(ps, grid, cfg.method)
     ops.bake()
