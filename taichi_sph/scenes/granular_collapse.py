@@ -576,8 +576,10 @@ def _main(argv=None):
           f"(H_f/H0 = {me['height'] / cfg.height:.3f}); flat top {me['flat_top']:.3f} m")
     ke = res["hist"]["ke"][-1]
     print(f"  KE end {ke:.3g} J/m = {ke / max(res['pe_drop'], 1e-30):.2e} of the PE drop "
-          f"{res['pe_drop']:.3g} J/m; at rest since t = {res['t_rest']}; "
-          f"{me['n_thrown']} particles thrown out")
+          f"{res['pe_drop']:.3g} J/m; "
+          + (f"at rest since t = {res['t_rest']:.3f} s; " if res['t_rest'] is not None
+             else "not at rest by the end; ")
+          + f"{me['n_thrown']} particles thrown out")
     for p in (res["path"], res["png"]):
         if p is not None:
             print(f"  wrote {p}")
