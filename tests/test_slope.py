@@ -35,7 +35,7 @@ def block_solver(x, dp=0.1, kh=2.5):
     return s
 
 
-def _falling_block(kernel_values, art_stress=0.0):
+def _falling_block(kernel_values, art_stress=0.0, serial_update=True):
     """A 12 x 8 Mohr-Coulomb block (dp 0.1 m) on two fixed rows, Lagrangian, under gravity and a
     side kick: 40 steps with the neighbours rebuilt every step."""
     from taichi_sph.materials import MohrCoulomb
@@ -49,6 +49,7 @@ def _falling_block(kernel_values, art_stress=0.0):
     s = Solid2D(ps, grid, ops, MohrCoulomb(5e3, 30.0, decomposition="plane_strain"),
                 G=np.full(n, 1e7), lam=np.full(n, 1e7), lagrangian=True, jaumann=True,
                 av_alpha=0.1, art_stress=art_stress, capture=True, dp=dp)
+    s.serial_update = serial_update
     v = np.zeros((n, 2))
     v[flags == 0, 0] = np.linspace(0, 2.0, int((flags == 0).sum()))
     s.set_velocity(v)
@@ -65,6 +66,16 @@ def test_given_a_grid_without_kernel_values_then_the_lagrangian_step_is_bitwise_
     for k in ("x", "v", "stress", "plastic_strain"):
         assert np.array_equal(a[k], b[k]), k
     assert np.abs(a["v"]).max() > 0.1        # it moved
+
+
+def test_given_pass_two_update_serial_or_parallel_then_the_lagrangian_step_is_bitwise_the_same(ti64):
+    """Pass 2's velocity/position loop runs serially by default (a parallel loop's start costs
+    more than its work on a VM); run as a parallel loop it must give the same state."""
+    a = _falling_block(False, serial_update=True)
+    b = _falling_block(False, serial_update=False)
+    for k in ("x", "v", "stress", "plastic_strain"):
+        assert np.array_equal(a[k], b[k]), k
+    assert np.abs(a["v"]).max() > 0.1
 
 
 def test_given_a_grid_without_kernel_values_then_what_needs_w_refuses_it(ti64):
