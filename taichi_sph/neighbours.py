@@ -26,6 +26,14 @@ from .errors import NeighbourError
 ERR_NONE, ERR_OUTSIDE, ERR_OVERFLOW, ERR_NAN, ERR_CANDIDATES = 0, 1, 2, 3, 4
 
 
+def lattice_capacity(radius: float, dim: int, headroom: float = 2.0) -> int:
+    """Slots for the neighbours within ``radius`` (in lattice spacings) of a particle of a full
+    lattice, times ``headroom``, plus 8: how far a neighbourhood may be squeezed before a list
+    of this size overflows."""
+    vol = {1: 2 * radius, 2: math.pi * radius * radius, 3: 4.0 / 3.0 * math.pi * radius ** 3}[dim]
+    return int(headroom * vol) + 8
+
+
 @ti.data_oriented
 class NeighbourGrid:
     def __init__(self, dim: int, n: int, lo, hi, h: float, max_neighbours: int | None = None,
@@ -62,12 +70,10 @@ class NeighbourGrid:
                 if not dp > 0:
                     raise NeighbourError(f"lattice spacing dp={dp} must be positive")
                 # twice a full lattice of spacing dp within the support
-                r, headroom = self.support / float(dp), 2.0
+                max_neighbours = lattice_capacity(self.support / float(dp), dim, 2.0)
             else:
                 # a full lattice at dp = support / kh, kh <= 4, with 50 % headroom
-                r, headroom = 4.0, 1.5
-            vol = {1: 2 * r, 2: math.pi * r * r, 3: 4.0 / 3.0 * math.pi * r ** 3}[dim]
-            max_neighbours = int(headroom * vol) + 8
+                max_neighbours = lattice_capacity(4.0, dim, 1.5)
         self.max_neighbours = int(max_neighbours)
         self._lo = ti.Vector(self.lo.tolist())
         self._ncell = ti.Vector(list(self.ncell), dt=ti.i32)

@@ -46,7 +46,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from .neighbours import ERR_CANDIDATES
+from .neighbours import ERR_CANDIDATES, lattice_capacity
 from .particles import FLAG_BOUNDARY, FLAG_FIXED, FLAG_ROLLER_X, FLAG_ROLLER_Y, FLAG_STRESS_FREE
 
 
@@ -151,7 +151,8 @@ class Solid2D:
         rc = grid.support + self.skin
         self.rc2 = rc * rc
         self.rings = max(1, int(math.ceil(rc / grid.cell_size - 1e-9)))
-        self.max_cand = max(grid.max_neighbours, int(1.5 * math.pi * (rc / self.dp) ** 2) + 8) \
+        # the same headroom as the lattice-sized neighbour lists, over the larger radius
+        self.max_cand = max(grid.max_neighbours, lattice_capacity(rc / self.dp, 2, 2.0)) \
             if lagrangian else 1
         self.cand = ti.field(ti.i32, shape=(n if lagrangian else 1, self.max_cand))
         self.ncand = ti.field(ti.i32, shape=n)

@@ -61,8 +61,10 @@ def _falling_block(kernel_values, art_stress=0.0, serial_update=True):
 def test_given_a_grid_without_kernel_values_then_the_lagrangian_step_is_bitwise_the_same(ti64):
     """The slope scene's grid keeps only grad W (``kernel_values=False``, no W store per pair):
     positions, velocities, stresses and plastic strain after 40 rebuilt steps are identical."""
-    a = _falling_block(True)
-    b = _falling_block(False)
+    _assert_same_moved_state(_falling_block(True), _falling_block(False))
+
+
+def _assert_same_moved_state(a, b):
     for k in ("x", "v", "stress", "plastic_strain"):
         assert np.array_equal(a[k], b[k]), k
     assert np.abs(a["v"]).max() > 0.1        # it moved
@@ -71,11 +73,8 @@ def test_given_a_grid_without_kernel_values_then_the_lagrangian_step_is_bitwise_
 def test_given_pass_two_update_serial_or_parallel_then_the_lagrangian_step_is_bitwise_the_same(ti64):
     """Pass 2's velocity/position loop runs serially by default (a parallel loop's start costs
     more than its work on a VM); run as a parallel loop it must give the same state."""
-    a = _falling_block(False, serial_update=True)
-    b = _falling_block(False, serial_update=False)
-    for k in ("x", "v", "stress", "plastic_strain"):
-        assert np.array_equal(a[k], b[k]), k
-    assert np.abs(a["v"]).max() > 0.1
+    _assert_same_moved_state(_falling_block(False, serial_update=True),
+                             _falling_block(False, serial_update=False))
 
 
 def test_given_a_grid_without_kernel_values_then_what_needs_w_refuses_it(ti64):
