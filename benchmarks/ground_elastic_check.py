@@ -30,7 +30,7 @@ if str(ROOT) not in sys.path:
 from taichi_sph.errors import ConfigError, SimulationDiverged  # noqa: E402
 from taichi_sph.runner import add_backend_args, cli_main  # noqa: E402
 
-COLUMNS = ("boundary", "method", "dp", "kh", "laplacian_alpha", "t_end", "eta_q", "eta_h", "eta",
+COLUMNS = ("boundary", "method", "dispersion", "dp", "kh", "laplacian_alpha", "t_end", "eta_q", "eta_h", "eta",
            "peak_v", "peak_v_fem", "surface_spread", "diverged", "n_particles", "n_steps",
            "wall_s")
 
@@ -52,11 +52,17 @@ def _main(argv=None):
     p.add_argument("--laplacian", type=float, default=None,
                    help="Laplacian viscosity alpha (default: the scene's)")
     p.add_argument("--t-end", type=float, default=None, help="default: the whole record")
+    p.add_argument("--dispersion", default="none",
+                   help="none or compact (comma-separated to compare)")
     p.add_argument("--fem-elem", type=float, default=0.05, help="1D FEM element size [m]")
+    p.add_argument("--fem-dt", type=float, default=0.0005,
+                   help="1D FEM time step [s] (0.002 s is off by eta 1.2e-2 over the record "
+                        "from the converged answer; 0.0005 s by 4e-5)")
     add_backend_args(p, str(ROOT / "benchmarks" / "out"))
     a = p.parse_args(argv)
     dps, khs = _list(a.dp, "dp"), _list(a.kh, "kh")
     bounds = _list(a.boundary, "boundary", str)
+    disps = _list(a.dispersion, "dispersion", str)
     from taichi_sph import backend
     backend.init(a.arch, a.threads, a.precision)
     from taichi_sph.config import Ground2DConfig, RunOptions
@@ -70,44 +76,45 @@ def _main(argv=None):
         dps, khs, bounds, t_end = [2.0], khs[1:2] or khs[:1], bounds[:1], 3.0
     d = Ground2DConfig()
     fem = solve_column_fem([d.height], [d.vs], [d.density], [0.0], mo.t, mo.acc,
-                           elem_size=a.fem_elem, t_end=t_end)
+                           elem_size=a.fem_elem, dt=a.fem_dt, t_end=t_end)
     tf, vf = fem["t"], fem["surface_v_rel"]
     rows = []
-    for bnd in bounds:
-        for dp in dps:
-            for kh in khs:
-                kw = {} if a.laplacian is None else dict(laplacian_alpha=a.laplacian)
-                cfg = Ground2DConfig(method=a.method, dp=dp, kh=kh, material="elastic",
-                                     damping=0.0, t_end=t_end, frame_dt=t_end, boundary=bnd, **kw)
-                row = dict(boundary=bnd, method=a.method, dp=dp, kh=kh,
-                           laplacian_alpha=laplacian_of(cfg), t_end=t_end,
-                           peak_v_fem=float(np.abs(vf).max()))
-                t0 = time.perf_counter()
-                try:
-                    r = simulate(cfg, RunOptions(), motion=mo)
-                except SimulationDiverged as e:
-                    row.update(eta_q=float("nan"), eta_h=float("nan"), eta=float("nan"),
-                               peak_v=float("nan"), surface_spread=float("nan"),
-                               diverged=str(e).split(";")[0], n_particles="", n_steps="",
-                               wall_s=time.perf_counter() - t0)
-                    rows.append(row)
-                    print(f"{bnd} dp={dp:g} kh={kh:g}: {row['diverged']}", flush=True)
-                    continue
-                pb = r["probes"]["B"]
-                v = pb["v"][:, 0]
-                _, last = r["frames"][-1]
-                top = np.abs(last["x"][:, 1] - d.height) < 1e-9
-                row.update(eta_q=eta(tf, vf, pb["t"], v, t_end=t_end / 4),
-                           eta_h=eta(tf, vf, pb["t"], v, t_end=t_end / 2),
-                           eta=eta(tf, vf, pb["t"], v, t_end=t_end),
-                           peak_v=float(np.abs(v).max()),
-                           surface_spread=float(np.ptp(last["v"][top, 0])), diverged="",
-                           n_particles=r["n_particles"], n_steps=r["n_steps"], wall_s=r["wall_s"])
-                rows.append(row)
-                print(f"{bnd} dp={dp:g} kh={kh:g}: eta {row['eta_q']:.3e} [0,{t_end / 4:g}] "
-                      f"{row['eta_h']:.3e} [0,{t_end / 2:g}] {row['eta']:.3e} [0,{t_end:g}]  "
-                      f"peak |v_B| {row['peak_v']:.3f} (FEM {row['peak_v_fem']:.3f})  surface "
-                      f"spread {row['surface_spread']:.2e}  ({r['wall_s']:.0f} s)", flush=True)
+    for bnd, disp, dp, kh in ((b, di, d_, k) for b in bounds for di in disps for d_ in dps
+                              for k in khs):
+        kw = {} if a.laplacian is None else dict(laplacian_alpha=a.laplacian)
+        cfg = Ground2DConfig(method=a.method, dp=dp, kh=kh, material="elastic",
+                             damping=0.0, t_end=t_end, frame_dt=t_end, boundary=bnd,
+                             dispersion=disp, **kw)
+        tag = f"{bnd} {disp} dp={dp:g} kh={kh:g}"
+        row = dict(boundary=bnd, method=a.method, dispersion=disp, dp=dp, kh=kh,
+                   laplacian_alpha=laplacian_of(cfg), t_end=t_end,
+                   peak_v_fem=float(np.abs(vf).max()))
+        t0 = time.perf_counter()
+        try:
+            r = simulate(cfg, RunOptions(), motion=mo)
+        except SimulationDiverged as e:
+            row.update(eta_q=float("nan"), eta_h=float("nan"), eta=float("nan"),
+                       peak_v=float("nan"), surface_spread=float("nan"),
+                       diverged=str(e).split(";")[0], n_particles="", n_steps="",
+                       wall_s=time.perf_counter() - t0)
+            rows.append(row)
+            print(f"{tag}: {row['diverged']}", flush=True)
+            continue
+        pb = r["probes"]["B"]
+        v = pb["v"][:, 0]
+        _, last = r["frames"][-1]
+        top = np.abs(last["x"][:, 1] - d.height) < 1e-9
+        row.update(eta_q=eta(tf, vf, pb["t"], v, t_end=t_end / 4),
+                   eta_h=eta(tf, vf, pb["t"], v, t_end=t_end / 2),
+                   eta=eta(tf, vf, pb["t"], v, t_end=t_end),
+                   peak_v=float(np.abs(v).max()),
+                   surface_spread=float(np.ptp(last["v"][top, 0])), diverged="",
+                   n_particles=r["n_particles"], n_steps=r["n_steps"], wall_s=r["wall_s"])
+        rows.append(row)
+        print(f"{tag}: eta {row['eta_q']:.3e} [0,{t_end / 4:g}] "
+              f"{row['eta_h']:.3e} [0,{t_end / 2:g}] {row['eta']:.3e} [0,{t_end:g}]  "
+              f"peak |v_B| {row['peak_v']:.3f} (FEM {row['peak_v_fem']:.3f})  surface "
+              f"spread {row['surface_spread']:.2e}  ({r['wall_s']:.0f} s)", flush=True)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = "ground_elastic_check" + ("_quick" if a.quick else "")
@@ -115,7 +122,8 @@ def _main(argv=None):
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         w.writerows(rows)
-    print(f"reference: 1D FEM, {a.fem_elem:g} m elements, undamped, 0-{t_end:g} s; "
+    print(f"reference: 1D FEM, {a.fem_elem:g} m elements, dt {a.fem_dt:g} s, undamped, "
+          f"0-{t_end:g} s; "
           f"wrote {out / (stem + '.csv')}")
     return 0
 

@@ -227,7 +227,12 @@ class Ground2DConfig(_Config):
     assigned on the boundary particles only); momentum: ``difference`` (the paper's eq. 2.10
     applied to the stress), ``symmetric`` (the energy-dual form, stable with truncated supports)
     or ``auto`` (difference with mirror, symmetric with paper); laplacian_alpha: Laplacian
-    viscosity nu = alpha c h (None: 0.01 with mirror, 0 with paper).
+    viscosity nu = alpha c h (None: 0 with the dispersion correction, else 0.01 with mirror and 0
+    with paper); dispersion: ``compact`` (the compact-stencil correction of the difference
+    form's dispersion, ``solver2d.Solid2D._setup_dispersion``; CSPM with the difference form
+    only), ``none``, or ``auto`` (compact where it applies: CSPM with the difference form);
+    hyper_alpha: the weight of its velocity twin, a viscosity acting on the grid-scale modes
+    only (None: 0.02 with the correction).
     """
     method: str = "cspm"
     dp: float = 0.5
@@ -256,6 +261,8 @@ class Ground2DConfig(_Config):
     boundary: str = "mirror"
     momentum: str = "auto"
     laplacian_alpha: float | None = None
+    dispersion: str = "auto"
+    hyper_alpha: float | None = None
 
     def __post_init__(self):
         _choice("method", self.method, METHODS)
@@ -263,6 +270,19 @@ class Ground2DConfig(_Config):
         _in_range("kh", self.kh, 1.0, 4.0)
         _choice("boundary", self.boundary, ("mirror", "paper"))
         _choice("momentum", self.momentum, ("auto", "difference", "symmetric"))
+        _choice("dispersion", self.dispersion, ("auto", "none", "compact"))
+        if self.dispersion == "compact" and (self.momentum == "symmetric" or
+                                             (self.momentum == "auto" and self.boundary == "paper")):
+            raise ConfigError("dispersion='compact' corrects the difference form: use it with "
+                              "momentum='difference' (the default with boundary='mirror')")
+        if self.dispersion == "compact" and self.method != "cspm":
+            raise ConfigError("dispersion='compact' corrects CSPM's consistent operator: use it "
+                              "with method='cspm'")
+        if self.hyper_alpha is not None:
+            _nonneg("hyper_alpha", self.hyper_alpha)
+            if self.hyper_alpha > 0.0 and self.dispersion == "none":
+                raise ConfigError("hyper_alpha > 0 needs the dispersion correction "
+                                  "(dispersion='compact' or 'auto')")
         if self.laplacian_alpha is not None:
             _nonneg("laplacian_alpha", self.laplacian_alpha)
         for name in ("width", "height", "vs", "density", "frame_dt"):

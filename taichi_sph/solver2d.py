@@ -58,7 +58,7 @@ class Solid2D:
                  lap_alpha=0.0, momentum="symmetric",
                  capture=False, capture_eps=0.5, motion_acc=None, motion_dt=0.01, dp=1.0,
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
-                 ghosts=None):
+                 ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -163,6 +163,7 @@ class Solid2D:
         self._setup_ghosts(ghosts)
         if grid.builds == 0:
             grid.build(ps.x)
+        self._setup_dispersion(dispersion_beta, hyper_alpha)
         self._geometry()
 
     # ------------------------------------------------------------------ set-up
@@ -192,6 +193,52 @@ class Solid2D:
         self.g_ssign.from_numpy(np.asarray(ghosts["ssign"], float).astype(dt_))
         self.g_refl.from_numpy(np.asarray(ghosts["refl"], float).astype(dt_))
 
+    def _setup_dispersion(self, beta, hyper):
+        """The compact-stencil dispersion correction (fixed particles only; 0 = off, nothing
+        compiled): a_i += beta G_i / rho_i (C(u)_i - (div grad u)_i), with u the displacement,
+        C the compact (nearest-neighbour, 5-point on a lattice) Laplacian and div grad u the
+        same CSPM divergence-of-gradient the stress goes through. Both are consistent
+        approximations of the Laplacian, so the term is O(dp^2) for smooth fields; ``beta``
+        (see :func:`dispersion_beta`) cancels the leading (k dp)^2 dispersion of the
+        collocated first-derivative pair along the lattice axes, and the term gives the
+        odd-even (zero-energy) pattern the stiffness the wide stencil does not. A particle
+        without a nearest neighbour on one side (the free surface) counts the opposite one twice
+        (zero normal derivative, the traction-free condition of a laterally uniform layer).
+
+        ``hyper`` (alpha_h, needs beta > 0): the same operator pair on the velocity as a
+        viscosity, a_i += alpha_h h c_p,i (C(v)_i - (div grad v)_i): O(dp^2 k^4), so it leaves
+        the resolved waves alone and damps the grid-scale modes the difference form lets grow
+        at truncated rows."""
+        self.disp_beta = float(beta)
+        self.hyper_alpha = float(hyper)
+        if self.hyper_alpha < 0.0 or (self.hyper_alpha > 0.0 and self.disp_beta <= 0.0):
+            from .errors import ConfigError
+            raise ConfigError(f"hyper_alpha={hyper!r} must be >= 0, and > 0 only with the "
+                              f"dispersion correction on")
+        if self.disp_beta < 0.0:
+            from .errors import ConfigError
+            raise ConfigError(f"dispersion_beta must be >= 0, got {beta!r}")
+        on = self.disp_beta > 0.0
+        if on and self.lagrangian:
+            from .errors import ConfigError
+            raise ConfigError("the dispersion correction is for fixed-particle (Case 3) solids "
+                              "only: it works on the displacement of a fixed lattice")
+        if on and self.momentum != "difference":
+            from .errors import ConfigError
+            raise ConfigError("the dispersion correction needs momentum='difference' (it "
+                              "corrects that operator)")
+        n = self.n if on else 1
+        slots = self.grid.max_neighbours + 1
+        self.u = ti.Vector.field(2, float, shape=n)          # displacement
+        self.Gu = ti.Matrix.field(2, 2, float, shape=n)      # its CSPM gradient, integrated
+        self.Gv = ti.Matrix.field(2, 2, float, shape=n if self.hyper_alpha > 0.0 else 1)
+        self.cw = ti.field(float, shape=(n, slots if on else 1))
+        if on:
+            self.cw.from_numpy(compact_weights(self.ps.x.to_numpy().astype(float),
+                                               self.grid.nbr.to_numpy(),
+                                               self.grid.count.to_numpy(), self.dp,
+                                               self.n_own).astype(self.ps.rho.to_numpy().dtype))
+
     def set_velocity(self, v: np.ndarray):
         """Velocities of the real particles (N_real, 2); the images follow."""
         full = self.ps.v.to_numpy()
@@ -204,6 +251,8 @@ class Solid2D:
     def _ghost_v(self):
         for g in range(self.n_ghost):
             self.ps.v[self.n_own + g] = self.g_vsign[g] * self.ps.v[self.g_src[g]]
+            if ti.static(self.disp_beta > 0.0):
+                self.u[self.n_own + g] = self.g_vsign[g] * self.u[self.g_src[g]]
 
     @ti.kernel
     def _ghost_stress(self):
@@ -214,6 +263,10 @@ class Solid2D:
             self.sigma[i] = self.sigma0[i] + self.g_ssign[g] * (self.sigma[s] - self.sigma0[s])
             r = self.g_refl[g]
             self.L[i] = r.outer_product(r) * self.L[s]
+            if ti.static(self.disp_beta > 0.0):
+                self.Gu[i] = self.g_vsign[g].outer_product(r) * self.Gu[s]
+            if ti.static(self.hyper_alpha > 0.0):
+                self.Gv[i] = self.g_vsign[g].outer_product(r) * self.Gv[s]
             self.finish_stress(i)
 
     def set_stress(self, s3: np.ndarray):
@@ -291,6 +344,22 @@ class Solid2D:
             from .errors import ConfigError
             raise ConfigError("capture_boundary() needs a solver built with capture=True")
         self._geometry()
+
+    @ti.func
+    def grad_u(self, i):
+        """grad u as the momentum equation sees it: zero where the stress is assigned zero
+        (the free surface), as sigma is."""
+        g = self.Gu[i]
+        if self.is_free(i):
+            g = ti.Matrix.zero(float, 2, 2)
+        return g
+
+    @ti.func
+    def grad_v(self, i):
+        g = self.Gv[i]
+        if self.is_free(i):
+            g = ti.Matrix.zero(float, 2, 2)
+        return g
 
     @ti.func
     def s2(self, i):
@@ -453,6 +522,10 @@ class Solid2D:
                 Gv += (self.ps.v[j] - vi).outer_product(self.ps.vol[j] * self.grid.dw[i, k])
         if ti.static(advance):
             L2 = Gv @ self.L[i].transpose()     # (grad v)_ab = d v_a / d x_b
+            if ti.static(self.disp_beta > 0.0):
+                self.Gu[i] += dt * L2
+            if ti.static(self.hyper_alpha > 0.0):
+                self.Gv[i] = L2
             D = ti.Matrix([[L2[0, 0], 0.5 * (L2[0, 1] + L2[1, 0]), 0.0],
                            [0.5 * (L2[0, 1] + L2[1, 0]), L2[1, 1], 0.0],
                            [0.0, 0.0, 0.0]])
@@ -480,6 +553,17 @@ class Solid2D:
             f = self.stress_self(i)
             extra = ti.Vector.zero(float, 2)
             xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.ps.rho[i]
+            wide = ti.Vector.zero(float, 2)     # dispersion correction: div grad u (CSPM)
+            comp = ti.Vector.zero(float, 2)     # and the compact Laplacian of u
+            ui = ti.Vector.zero(float, 2)
+            gui = ti.Matrix.zero(float, 2, 2)
+            if ti.static(self.disp_beta > 0.0):
+                ui, gui = self.u[i], self.grad_u(i)
+            wide_v = ti.Vector.zero(float, 2)
+            comp_v = ti.Vector.zero(float, 2)
+            gvi = ti.Matrix.zero(float, 2, 2)
+            if ti.static(self.hyper_alpha > 0.0):
+                gvi = self.grad_v(i)
             for k in range(self.grid.count[i]):
                 j = self.grid.nbr[i, k]
                 dwk = self.grid.dw[i, k]
@@ -508,6 +592,16 @@ class Solid2D:
                     fij = self.grid.w[i, k] / self.w_dp
                     f4 = fij * fij * fij * fij
                     extra += self.ps.mass[j] * f4 * ((self.rstress[i] + self.rstress[j]) @ dwk)
+                if ti.static(self.disp_beta > 0.0):
+                    wide += self.ps.vol[j] * ((self.grad_u(j) - gui) @ (self.L[i] @ dwk))
+                    comp += self.cw[i, k] * (self.u[j] - ui)
+                if ti.static(self.hyper_alpha > 0.0):
+                    wide_v += self.ps.vol[j] * ((self.grad_v(j) - gvi) @ (self.L[i] @ dwk))
+                    comp_v += self.cw[i, k] * (self.ps.v[j] - vi)
+            if ti.static(self.disp_beta > 0.0):
+                extra += self.disp_beta * self.G[i] / rhoi * (comp - wide)
+            if ti.static(self.hyper_alpha > 0.0):
+                extra += self.hyper_alpha * self.h * cpi * (comp_v - wide_v)
             self.acc[i] = f / self.ps.rho[i] + ti.Vector([-ag, -self.gravity]) \
                 - self.damping_f[None] * self.ps.v[i] + self.f_eq[i] + extra
         # a few flops per particle: serial on the launching thread, which is cheaper than
@@ -523,6 +617,8 @@ class Solid2D:
             if fl & FLAG_ROLLER_Y:
                 v[1] = 0.0
             self.ps.v[i] = v
+            if ti.static(self.disp_beta > 0.0):
+                self.u[i] += dt * v
             if ti.static(self.lagrangian):
                 xn = self.ps.x[i] + dt * v
                 self.ps.x[i] = xn
@@ -623,6 +719,52 @@ class Solid2D:
             out["plastic_strain"] = pa(self.eps_p)
             out["yielded"] = pa(self.yielded).astype(np.int8)
         return out
+
+
+def dispersion_beta(kh: float) -> float:
+    """The weight of the compact-stencil correction that cancels the (k dp)^2 dispersion of
+    CSPM's first derivative applied twice, along a lattice axis, with the cubic spline at
+    support kh dp. On a square lattice the CSPM derivative along y of a field varying in y
+    only is sum_b c_b b (u_{+b} - u_{-b}) / (2 sum_b c_b b^2) / dp (rows b = 1, 2, ... away;
+    c_b the row's kernel-gradient weights), whose square has the symbol
+    -k^2 (1 - a_w (k dp)^2 + ...) with a_w = sum c_b b^4 / (3 sum c_b b^2); the 3-point
+    Laplacian's is -k^2 (1 - (k dp)^2 / 12 + ...). (1 - beta) wide + beta compact is then
+    fourth order for beta = a_w / (a_w - 1/12): 4/3 at kh 2.0 (a_w = 1/3, the central difference
+    over 2 dp), 1.20 at kh 2.5."""
+    from .kernels import dw_np
+    h = 0.5 * float(kh)
+    reach = int(math.ceil(float(kh)))
+    num = den = 0.0
+    for b in range(1, reach + 1):
+        for a in range(-reach, reach + 1):
+            g = dw_np(np.array([float(a), float(b)]), h)[1]    # d W / d y at offset (a, b)
+            c = -g / b
+            num += c * b ** 4
+            den += c * b ** 2
+    if den <= 0.0:
+        from .errors import ConfigError
+        raise ConfigError(f"kh={kh!r}: the support reaches no neighbouring row")
+    aw = num / (3.0 * den)
+    return aw / (aw - 1.0 / 12.0)
+
+
+def compact_weights(x: np.ndarray, nbr: np.ndarray, count: np.ndarray, dp: float,
+                    n_own: int) -> np.ndarray:
+    """Per neighbour slot, the weight of the compact Laplacian sum_k w_ik (u_j - u_i): 1/dp^2
+    for each nearest neighbour (distance < 1.2 dp), 2/dp^2 where the nearest neighbour
+    opposite it is missing (a free surface: zero normal derivative), 0 otherwise; rows of
+    images (>= n_own) are zero."""
+    w = np.zeros(nbr.shape, float)
+    for i in range(n_own):
+        js = nbr[i, :count[i]]
+        d = x[js] - x[i]
+        r2 = (d * d).sum(axis=1)
+        near = (r2 > 1e-12 * dp * dp) & (r2 < (1.2 * dp) ** 2)
+        dirs = d[near]
+        for k in np.flatnonzero(near):
+            opposite = (dirs @ d[k]) < -0.8 * r2[k]
+            w[i, k] = (1.0 if opposite.any() else 2.0) / (dp * dp)
+    return w
 
 
 def stable_dt(dp: float, cp_max: float, cfl: float) -> float:

@@ -95,11 +95,12 @@ def test_given_roller_walls_then_images_mirror_positions_with_antisymmetric_pari
     assert wall_ghosts(x, [(0, 0.0)], support=1.0)[1] is None   # nothing within the support
 
 
-def _uniform_shear_run(boundary, kh, t, gravity=0.0, laplacian=None):
+def _uniform_shear_run(boundary, kh, t, gravity=0.0, laplacian=None, dispersion="none"):
     from taichi_sph.motion import GroundMotion
     from taichi_sph.scenes.ground_2d import build
     cfg = Ground2DConfig(dp=1.0, kh=kh, material="elastic", damping=0.0, gravity=gravity,
-                         geostatic=gravity > 0, boundary=boundary, laplacian_alpha=laplacian)
+                         geostatic=gravity > 0, boundary=boundary, laplacian_alpha=laplacian,
+                         dispersion=dispersion)
     m = build(cfg, GroundMotion(acc=np.zeros(10), dt=0.01))
     s, ps = m["solver"], m["ps"]
     x = m["x"]
@@ -124,23 +125,31 @@ def test_given_laterally_uniform_shear_then_only_mirror_walls_keep_it_uniform(ti
         assert spread > 1e-3        # the half-kernel side columns ring apart from the rest
 
 
-@pytest.mark.parametrize("kh,alpha", [(2.0, 0.0), (2.5, 0.0), (2.5, None)])
-def test_given_mirror_walls_then_free_vibration_stays_bounded_for_50_periods(ti64, kh, alpha):
-    _, _, amp, dt = _uniform_shear_run("mirror", kh, 20.0, laplacian=alpha)
+@pytest.mark.parametrize("kh,alpha,dispersion", [(2.0, 0.0, "none"), (2.5, 0.0, "none"),
+                                                  (2.5, None, "none"), (2.9, None, "auto")])
+def test_given_mirror_walls_then_free_vibration_stays_bounded_for_50_periods(ti64, kh, alpha,
+                                                                             dispersion):
+    """The plain difference form (no correction) without and with its Laplacian viscosity, and
+    the default (the compact correction with its grid-scale viscosity) at kh 2.9, where the
+    plain form diverges."""
+    _, _, amp, dt = _uniform_shear_run("mirror", kh, 20.0, laplacian=alpha, dispersion=dispersion)
     ratio = amp[-int(1.0 / dt):].max() / amp[:int(1.0 / dt)].max()
-    if alpha == 0.0:
+    if dispersion == "auto":
+        assert 0.95 < ratio < 1.0               # the grid-scale viscosity costs the mode little
+    elif alpha == 0.0:
         assert abs(ratio - 1.0) < 5e-3          # no viscosity: the amplitude is kept
     else:
-        assert 0.3 < ratio < 1.0                # the default Laplacian viscosity only damps
+        assert 0.3 < ratio < 1.0                # the Laplacian viscosity only damps
 
 
-def test_given_kh_29_with_the_difference_form_then_the_run_stops_with_what_to_use(tmp_path):
+def test_given_kh_29_with_the_plain_difference_form_then_the_run_stops_with_what_to_use(tmp_path):
     r = subprocess.run([sys.executable, "scenes/ground_2d.py", "--kh", "2.9", "--dp", "1",
                         "--material", "elastic", "--damping", "0", "--t-end", "12",
+                        "--dispersion", "none",
                         "--no-progress", "--threads", "1", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 2, r.stdout + r.stderr
-    assert "diverged" in r.stderr and "--momentum symmetric" in r.stderr
+    assert "diverged" in r.stderr and "--dispersion auto" in r.stderr
     assert "Traceback" not in r.stderr
     with h5py.File(tmp_path / "ground_2d.h5") as f:       # the frames before it stay readable
         assert f["frames/x"].shape[0] >= 1 and f["frames/x"].shape[1:] == (231, 2)

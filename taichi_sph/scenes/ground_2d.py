@@ -50,7 +50,7 @@ def build(cfg: Ground2DConfig, motion):
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
     from ..particles import FLAG_FIXED, FLAG_ROLLER_Y, FLAG_STRESS_FREE, ParticleState
-    from ..solver2d import Solid2D, geostatic_stress, stable_dt, wall_ghosts
+    from ..solver2d import Solid2D, dispersion_beta, geostatic_stress, stable_dt, wall_ghosts
 
     x, nx, ny = lattice(cfg)
     n_real = len(x)
@@ -92,7 +92,9 @@ def build(cfg: Ground2DConfig, motion):
                      av_beta=cfg.viscosity_beta, motion_acc=motion.acc, motion_dt=motion.dt,
                      dp=cfg.dp, probes={"B": probe_b}, record_every=rec_every,
                      n_records=n_steps // rec_every + 1, ghosts=ghosts,
-                     momentum=momentum_of(cfg), lap_alpha=laplacian_of(cfg))
+                     momentum=momentum_of(cfg), lap_alpha=laplacian_of(cfg),
+                     dispersion_beta=dispersion_beta(cfg.kh) if dispersion_of(cfg) else 0.0,
+                     hyper_alpha=hyper_of(cfg))
     if cfg.geostatic:
         solver.set_stress(geostatic_stress(cfg.height - x[:, 1], np.full(n, cfg.density),
                                            np.full(n, cfg.nu), cfg.gravity))
@@ -110,16 +112,34 @@ def momentum_of(cfg: Ground2DConfig) -> str:
 
 def divergence_hint(cfg: Ground2DConfig):
     """What to try when the run diverges (None: the generic advice, lower the time step)."""
-    if momentum_of(cfg) == "difference" and cfg.kh > 2.6:
-        return (f"with kh = {cfg.kh:g} the difference form has a growing mode on the row above "
-                f"the fixed base that no time step or Laplacian viscosity removes (measured at "
-                f"kh = 2.9): use kh <= 2.5 or --momentum symmetric (stable, far less accurate)")
+    if momentum_of(cfg) == "difference" and cfg.kh > 2.6 and not dispersion_of(cfg):
+        return (f"with kh = {cfg.kh:g} the plain difference form has a growing mode on the row "
+                f"above the fixed base that no time step or Laplacian viscosity removes "
+                f"(measured at kh = 2.9): use the compact-stencil correction (--dispersion auto, "
+                f"the default with CSPM), kh <= 2.5, or --momentum symmetric (stable, far less "
+                f"accurate)")
     return None
+
+
+def dispersion_of(cfg: Ground2DConfig) -> bool:
+    """Whether the compact-stencil dispersion correction is on (``auto``: CSPM with the
+    difference form)."""
+    if cfg.dispersion != "auto":
+        return cfg.dispersion == "compact"
+    return cfg.method == "cspm" and momentum_of(cfg) == "difference"
+
+
+def hyper_of(cfg: Ground2DConfig) -> float:
+    if not dispersion_of(cfg):
+        return 0.0
+    return 0.02 if cfg.hyper_alpha is None else float(cfg.hyper_alpha)
 
 
 def laplacian_of(cfg: Ground2DConfig) -> float:
     if cfg.laplacian_alpha is not None:
         return float(cfg.laplacian_alpha)
+    if dispersion_of(cfg):
+        return 0.0          # the correction's velocity twin damps the grid-scale modes instead
     return 0.01 if cfg.boundary == "mirror" else 0.0
 
 
@@ -248,6 +268,11 @@ def parser():
     p.add_argument("--momentum", default=d.momentum, help="auto, difference or symmetric")
     p.add_argument("--laplacian", type=float, default=d.laplacian_alpha,
                    help="Laplacian viscosity alpha, nu = alpha c h (default: 0.01 with mirror, 0 with paper)")
+    p.add_argument("--dispersion", default=d.dispersion,
+                   help="auto (compact with CSPM and the difference form), compact or none: the "
+                        "compact-stencil correction of the dispersion")
+    p.add_argument("--hyper", type=float, default=d.hyper_alpha,
+                   help="weight of the correction's grid-scale viscosity (default 0.02)")
     add_backend_args(p, "renders/ground_2d")
     return p
 
@@ -259,7 +284,8 @@ def _main(argv=None):
                          motion_format=a.motion_format, motion_units=a.motion_units,
                          motion_dt=a.motion_dt, pga=a.pga, t_end=a.t_end, cfl=a.cfl,
                          frame_dt=a.frame_dt, viscosity_alpha=a.viscosity, boundary=a.boundary,
-                         momentum=a.momentum, laplacian_alpha=a.laplacian)
+                         momentum=a.momentum, laplacian_alpha=a.laplacian,
+                         dispersion=a.dispersion, hyper_alpha=a.hyper)
     opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=a.out,
                       progress=not a.no_progress)
     res = run(cfg, opts)
