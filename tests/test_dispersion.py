@@ -146,3 +146,28 @@ def test_given_random_start_then_the_correction_needs_its_grid_viscosity_and_is_
     assert grown > 10 * v0
     vend, v0 = _max_v_after_random_start(2.9, None, 20.0)
     assert vend < v0, (vend, v0)
+
+
+def test_given_the_elastic_check_at_dp_1m_then_the_correction_brings_point_b_onto_the_1d_fem(ti64):
+    """Issue 4's elastic check, one spacing coarser than it asks and over the first half of the
+    record (the full one is benchmarks/ground_elastic_check.py): the undamped, laterally
+    uniform ground against the independent 1D FEM (0.05 m elements, dt 0.5 ms). Measured at
+    kh 2.5, 0-20 s: eta 3.0e-3 with the correction (the default), 0.316 without."""
+    from taichi_sph.config import RunOptions
+    from taichi_sph.metrics import eta
+    from taichi_sph.reference.column_fem import solve_column_fem
+    from taichi_sph.scenes.common import load_motion
+    from taichi_sph.scenes.ground_2d import simulate
+    mo = load_motion(None)
+    t_end = 20.0
+    d = Ground2DConfig()
+    fem = solve_column_fem([d.height], [d.vs], [d.density], [0.0], mo.t, mo.acc, elem_size=0.05,
+                           dt=0.0005, t_end=t_end)
+    out = {}
+    for disp in ("auto", "none"):
+        cfg = Ground2DConfig(dp=1.0, kh=2.5, material="elastic", damping=0.0, t_end=t_end,
+                             frame_dt=t_end, dispersion=disp)
+        p = simulate(cfg, RunOptions(), motion=mo)["probes"]["B"]
+        out[disp] = eta(fem["t"], fem["surface_v_rel"], p["t"], p["v"][:, 0], t_end=t_end)
+    assert out["auto"] < 1e-2, out
+    assert out["none"] > 0.1, out
