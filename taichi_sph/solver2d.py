@@ -205,12 +205,21 @@ class Solid2D:
         without a nearest neighbour on one side (the free surface) counts the opposite one twice
         (zero normal derivative, the traction-free condition of a laterally uniform layer).
 
+        With a plastic material the term is off on particles that have yielded (``disp_gate``):
+        it is an elastic-wave correction, and on the total displacement of a yielding zone its
+        elastic O(dp^2) stiffness resists localisation (measured on the Case 3 ground: the
+        bottom-corner concentration and the bands smoothed away, eta against the FEM stuck at
+        1e-2 from dp 0.5 m on).
+
         ``hyper`` (alpha_h, needs beta > 0): the same operator pair on the velocity as a
         viscosity, a_i += alpha_h h c_p,i (C(v)_i - (div grad v)_i): O(dp^2 k^4), so it leaves
         the resolved waves alone and damps the grid-scale modes the difference form lets grow
         at truncated rows."""
         self.disp_beta = float(beta)
         self.hyper_alpha = float(hyper)
+        # compile-time: the terms only on particles that have never yielded (plastic materials)
+        self.disp_gate = True
+        self.hyper_gate = False
         if self.hyper_alpha < 0.0 or (self.hyper_alpha > 0.0 and self.disp_beta <= 0.0):
             from .errors import ConfigError
             raise ConfigError(f"hyper_alpha={hyper!r} must be >= 0, and > 0 only with the "
@@ -599,9 +608,15 @@ class Solid2D:
                     wide_v += self.ps.vol[j] * ((self.grad_v(j) - gvi) @ (self.L[i] @ dwk))
                     comp_v += self.cw[i, k] * (self.ps.v[j] - vi)
             if ti.static(self.disp_beta > 0.0):
-                extra += self.disp_beta * self.G[i] / rhoi * (comp - wide)
+                on = 1.0
+                if ti.static(self.plastic and self.disp_gate):
+                    on = 1.0 - ti.cast(self.yielded[i] != 0, float)
+                extra += on * self.disp_beta * self.G[i] / rhoi * (comp - wide)
             if ti.static(self.hyper_alpha > 0.0):
-                extra += self.hyper_alpha * self.h * cpi * (comp_v - wide_v)
+                on = 1.0
+                if ti.static(self.plastic and self.hyper_gate):
+                    on = 1.0 - ti.cast(self.yielded[i] != 0, float)
+                extra += on * self.hyper_alpha * self.h * cpi * (comp_v - wide_v)
             self.acc[i] = f / self.ps.rho[i] + ti.Vector([-ag, -self.gravity]) \
                 - self.damping_f[None] * self.ps.v[i] + self.f_eq[i] + extra
         # a few flops per particle: serial on the launching thread, which is cheaper than

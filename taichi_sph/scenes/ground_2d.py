@@ -112,6 +112,12 @@ def momentum_of(cfg: Ground2DConfig) -> str:
 
 def divergence_hint(cfg: Ground2DConfig):
     """What to try when the run diverges (None: the generic advice, lower the time step)."""
+    if momentum_of(cfg) == "difference" and cfg.kh > 2.6 and dispersion_of(cfg) and \
+            cfg.material == "mohr-coulomb":
+        return (f"with kh = {cfg.kh:g} the yielded zone, where the dispersion correction is off "
+                f"(it is an elastic-wave correction), runs the plain difference form, which has a "
+                f"growing mode there (measured at kh = 2.9): use kh <= 2.5 or --momentum "
+                f"symmetric (stable, far less accurate)")
     if momentum_of(cfg) == "difference" and cfg.kh > 2.6 and not dispersion_of(cfg):
         return (f"with kh = {cfg.kh:g} the plain difference form has a growing mode on the row "
                 f"above the fixed base that no time step or Laplacian viscosity removes "
