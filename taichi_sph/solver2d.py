@@ -58,7 +58,7 @@ class Solid2D:
                  lap_alpha=0.0, momentum="symmetric",
                  capture=False, capture_eps=0.5, motion_acc=None, motion_dt=0.01, dp=1.0,
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
-                 ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0):
+                 ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -163,7 +163,7 @@ class Solid2D:
         self._setup_ghosts(ghosts)
         if grid.builds == 0:
             grid.build(ps.x)
-        self._setup_dispersion(dispersion_beta, hyper_alpha)
+        self._setup_dispersion(dispersion_beta, hyper_alpha, dispersion_gate)
         self._geometry()
 
     # ------------------------------------------------------------------ set-up
@@ -193,7 +193,7 @@ class Solid2D:
         self.g_ssign.from_numpy(np.asarray(ghosts["ssign"], float).astype(dt_))
         self.g_refl.from_numpy(np.asarray(ghosts["refl"], float).astype(dt_))
 
-    def _setup_dispersion(self, beta, hyper):
+    def _setup_dispersion(self, beta, hyper, gate=True):
         """The compact-stencil dispersion correction (fixed particles only; 0 = off, nothing
         compiled): a_i += beta G_i / rho_i (C(u)_i - (div grad u)_i), with u the displacement,
         C the compact (nearest-neighbour, 5-point on a lattice) Laplacian and div grad u the
@@ -205,7 +205,8 @@ class Solid2D:
         without a nearest neighbour on one side (the free surface) counts the opposite one twice
         (zero normal derivative, the traction-free condition of a laterally uniform layer).
 
-        With a plastic material the term is off on particles that have yielded (``disp_gate``):
+        With a plastic material the term is off on particles that have yielded (``gate``, the
+        default; compile-time):
         it is an elastic-wave correction, and on the total displacement of a yielding zone its
         elastic O(dp^2) stiffness resists localisation (measured on the Case 3 ground: the
         bottom-corner concentration and the bands smoothed away, eta against the FEM stuck at
@@ -217,9 +218,9 @@ class Solid2D:
         at truncated rows."""
         self.disp_beta = float(beta)
         self.hyper_alpha = float(hyper)
-        # compile-time: the terms only on particles that have never yielded (plastic materials)
-        self.disp_gate = True
-        self.hyper_gate = False
+        # compile-time: the stiffness term only on particles that have never yielded (plastic
+        # materials); the grid-scale viscosity acts everywhere
+        self.disp_gate = bool(gate)
         if self.hyper_alpha < 0.0 or (self.hyper_alpha > 0.0 and self.disp_beta <= 0.0):
             from .errors import ConfigError
             raise ConfigError(f"hyper_alpha={hyper!r} must be >= 0, and > 0 only with the "
@@ -613,10 +614,7 @@ class Solid2D:
                     on = 1.0 - ti.cast(self.yielded[i] != 0, float)
                 extra += on * self.disp_beta * self.G[i] / rhoi * (comp - wide)
             if ti.static(self.hyper_alpha > 0.0):
-                on = 1.0
-                if ti.static(self.plastic and self.hyper_gate):
-                    on = 1.0 - ti.cast(self.yielded[i] != 0, float)
-                extra += on * self.hyper_alpha * self.h * cpi * (comp_v - wide_v)
+                extra += self.hyper_alpha * self.h * cpi * (comp_v - wide_v)
             self.acc[i] = f / self.ps.rho[i] + ti.Vector([-ag, -self.gravity]) \
                 - self.damping_f[None] * self.ps.v[i] + self.f_eq[i] + extra
         # a few flops per particle: serial on the launching thread, which is cheaper than

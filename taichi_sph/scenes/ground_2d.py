@@ -94,7 +94,7 @@ def build(cfg: Ground2DConfig, motion):
                      n_records=n_steps // rec_every + 1, ghosts=ghosts,
                      momentum=momentum_of(cfg), lap_alpha=laplacian_of(cfg),
                      dispersion_beta=dispersion_beta(cfg.kh) if dispersion_of(cfg) else 0.0,
-                     hyper_alpha=hyper_of(cfg))
+                     hyper_alpha=hyper_of(cfg), dispersion_gate=not cfg.dispersion_plastic)
     if cfg.geostatic:
         solver.set_stress(geostatic_stress(cfg.height - x[:, 1], np.full(n, cfg.density),
                                            np.full(n, cfg.nu), cfg.gravity))
@@ -113,11 +113,12 @@ def momentum_of(cfg: Ground2DConfig) -> str:
 def divergence_hint(cfg: Ground2DConfig):
     """What to try when the run diverges (None: the generic advice, lower the time step)."""
     if momentum_of(cfg) == "difference" and cfg.kh > 2.6 and dispersion_of(cfg) and \
-            cfg.material == "mohr-coulomb":
-        return (f"with kh = {cfg.kh:g} the yielded zone, where the dispersion correction is off "
-                f"(it is an elastic-wave correction), runs the plain difference form, which has a "
-                f"growing mode there (measured at kh = 2.9): use kh <= 2.5 or --momentum "
-                f"symmetric (stable, far less accurate)")
+            cfg.material == "mohr-coulomb" and not cfg.dispersion_plastic:
+        return (f"with kh = {cfg.kh:g} the yielded zone, where the dispersion correction's "
+                f"stiffness is off (it is an elastic-wave correction), runs the plain difference "
+                f"form, which has a growing mode there (measured at kh = 2.9): use kh <= 2.5, or "
+                f"--dispersion-plastic (the correction kept on yielded particles: stable at "
+                f"kh = 2.9, but it smooths the localisation)")
     if momentum_of(cfg) == "difference" and cfg.kh > 2.6 and not dispersion_of(cfg):
         return (f"with kh = {cfg.kh:g} the plain difference form has a growing mode on the row "
                 f"above the fixed base that no time step or Laplacian viscosity removes "
@@ -277,6 +278,9 @@ def parser():
     p.add_argument("--dispersion", default=d.dispersion,
                    help="auto (compact with CSPM and the difference form), compact or none: the "
                         "compact-stencil correction of the dispersion")
+    p.add_argument("--dispersion-plastic", action="store_true",
+                   help="keep the correction's stiffness on yielded particles (stable at kh 2.9; "
+                        "smooths the localisation)")
     p.add_argument("--hyper", type=float, default=d.hyper_alpha,
                    help="weight of the correction's grid-scale viscosity (default 0.02)")
     add_backend_args(p, "renders/ground_2d")
@@ -291,7 +295,8 @@ def _main(argv=None):
                          motion_dt=a.motion_dt, pga=a.pga, t_end=a.t_end, cfl=a.cfl,
                          frame_dt=a.frame_dt, viscosity_alpha=a.viscosity, boundary=a.boundary,
                          momentum=a.momentum, laplacian_alpha=a.laplacian,
-                         dispersion=a.dispersion, hyper_alpha=a.hyper)
+                         dispersion=a.dispersion, hyper_alpha=a.hyper,
+                         dispersion_plastic=a.dispersion_plastic)
     opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=a.out,
                       progress=not a.no_progress)
     res = run(cfg, opts)
