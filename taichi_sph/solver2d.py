@@ -22,8 +22,10 @@ pass 1, per particle i (one sweep of its neighbours):
      explicitly; P_i = V_i sigma_i L_i kept for pass 2;
 pass 2:
   4. a_i = (div sigma)_i / rho_i + g - a_g(t) e_x - c v_i  [+ artificial viscosity]
-     [+ artificial stress], in one sweep; then v += dt a with the constraints (fixed: v = 0,
-     moving with the base; rollers) and [lagrangian] x += dt v.
+     [+ artificial stress] [+ the compact-stencil dispersion correction and its grid-scale
+     viscosity, fixed particles only: see :meth:`Solid2D._setup_dispersion`], in one sweep;
+     then v += dt a with the constraints (fixed: v = 0, moving with the base; rollers),
+     [dispersion] u += dt v, and [lagrangian] x += dt v.
 
 So a step is kick-drift with the stress updated from the new velocities on the configuration
 they act in; no gradient weights are stored (grad W and the per-particle L_i, psi_i suffice).

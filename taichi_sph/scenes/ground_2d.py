@@ -12,16 +12,21 @@ the antisymmetric image (horizontal velocity and shear stress even, vertical vel
 stresses odd about the at-rest state), i.e. the side of a laterally repeating ground under
 horizontal shaking. The side columns then have a full kernel support, a laterally uniform ground
 stays exactly uniform, and the paper's difference form of the momentum equation (eq. 2.10 on the
-stress) is used, with a weak Laplacian viscosity (alpha = 0.01) against the growing modes of the
-truncated base and surface rows at kh = 2.5. ``paper``: truncated supports at the sides too, with
+stress) is used. With CSPM (``dispersion='auto'``) a compact-stencil dispersion correction is
+added (``solver2d.Solid2D._setup_dispersion``: fourth-order shear waves along the lattice axes,
+off where a Mohr-Coulomb particle has yielded unless ``dispersion_plastic``) with its
+grid-scale viscosity against the growing modes of the truncated base and surface rows;
+without it (``dispersion='none'``, and SPH) a weak Laplacian viscosity (alpha = 0.01) does that
+at kh = 2.5. ``paper``: truncated supports at the sides too, with
 the values assigned on the boundary particles alone; there the difference form grows within a
 second and the energy-dual symmetric form is used, but the half-kernel side columns ring apart
 from the rest (benchmarks/README.md, Case 3).
 
 Note on kh: the paper writes "kh = 1.25 dp" for this case. Under its own convention (kh = support
 radius / dp) that would leave a particle about four neighbours, so it is read as h = 1.25 dp,
-i.e. kh = 2.5, the default here. kh = 2.9 diverges with the difference form (see
-:func:`divergence_hint`).
+i.e. kh = 2.5, the default here. At kh = 2.9 the plain difference form diverges: the elastic
+ground is stable there with the correction, the Mohr-Coulomb one only with
+``dispersion_plastic`` (see :func:`divergence_hint`).
 """
 import argparse
 import json
