@@ -232,9 +232,9 @@ class Ground2DConfig(_Config):
     form's dispersion, ``solver2d.Solid2D._setup_dispersion``; CSPM with the difference form
     only), ``none``, or ``auto`` (compact where it applies: CSPM with the difference form);
     hyper_alpha: the weight of its velocity twin, a viscosity acting on the grid-scale modes
-    only (None: 0.02 with the correction); dispersion_plastic: keep the correction's stiffness
-    term on yielded particles too (default off: there it resists localisation; on, the yielded
-    zone stays stable at kh 2.9, where the plain difference form is not).
+    only (None: 0.02 with the correction); dispersion_plastic: the correction's stiffness term
+    on yielded particles too, ``on``, ``off`` or ``auto`` (on where kh > 2.6, where the yielded
+    zone is unstable without it; off otherwise, since there it resists localisation).
     """
     method: str = "cspm"
     dp: float = 0.5
@@ -265,7 +265,7 @@ class Ground2DConfig(_Config):
     laplacian_alpha: float | None = None
     dispersion: str = "auto"
     hyper_alpha: float | None = None
-    dispersion_plastic: bool = False
+    dispersion_plastic: str = "auto"
 
     def __post_init__(self):
         _choice("method", self.method, METHODS)
@@ -305,7 +305,7 @@ class Ground2DConfig(_Config):
             _positive("t_end", self.t_end)
         _motion_fields(self)
         _flag("geostatic", self.geostatic)
-        _flag("dispersion_plastic", self.dispersion_plastic)
+        _choice("dispersion_plastic", self.dispersion_plastic, ("auto", "on", "off"))
         for name, length in (("width", self.width), ("height", self.height)):
             _divides(name, length, self.dp)
 

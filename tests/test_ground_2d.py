@@ -156,16 +156,16 @@ def test_given_kh_29_with_the_plain_difference_form_then_the_run_stops_with_what
 
 
 def test_given_kh_29_mohr_coulomb_then_only_the_correction_kept_on_yielded_particles_holds(tmp_path):
-    """The default turns the dispersion correction's stiffness off where the soil has yielded,
-    which leaves the plain difference form there: at kh 2.9 it grows (measured: dp 1 m diverges
-    at 11.5 s) and the run stops naming --dispersion-plastic, which holds to the end."""
+    """With the dispersion correction's stiffness off where the soil has yielded the plain
+    difference form runs there: at kh 2.9 it grows (measured: dp 1 m diverges at 11.5 s) and the
+    run stops naming --dispersion-plastic on; the default at kh 2.9 keeps it on, and holds."""
     base = [sys.executable, "scenes/ground_2d.py", "--kh", "2.9", "--dp", "1", "--t-end", "14",
             "--frame-dt", "2", "--no-progress", "--threads", "1"]
-    r = subprocess.run(base + ["--out", str(tmp_path / "a")], capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run(base + ["--dispersion-plastic", "off", "--out", str(tmp_path / "a")],
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 2, r.stdout + r.stderr
-    assert "diverged" in r.stderr and "--dispersion-plastic" in r.stderr
-    r = subprocess.run(base + ["--dispersion-plastic", "--out", str(tmp_path / "b")],
+    assert "diverged" in r.stderr and "--dispersion-plastic on" in r.stderr
+    r = subprocess.run(base + ["--out", str(tmp_path / "b")],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     with h5py.File(tmp_path / "b" / "ground_2d.h5") as f:

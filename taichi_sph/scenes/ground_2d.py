@@ -99,7 +99,7 @@ def build(cfg: Ground2DConfig, motion):
                      n_records=n_steps // rec_every + 1, ghosts=ghosts,
                      momentum=momentum_of(cfg), lap_alpha=laplacian_of(cfg),
                      dispersion_beta=dispersion_beta(cfg.kh) if dispersion_of(cfg) else 0.0,
-                     hyper_alpha=hyper_of(cfg), dispersion_gate=not cfg.dispersion_plastic)
+                     hyper_alpha=hyper_of(cfg), dispersion_gate=not dispersion_plastic_of(cfg))
     if cfg.geostatic:
         solver.set_stress(geostatic_stress(cfg.height - x[:, 1], np.full(n, cfg.density),
                                            np.full(n, cfg.nu), cfg.gravity))
@@ -118,12 +118,12 @@ def momentum_of(cfg: Ground2DConfig) -> str:
 def divergence_hint(cfg: Ground2DConfig):
     """What to try when the run diverges (None: the generic advice, lower the time step)."""
     if momentum_of(cfg) == "difference" and cfg.kh > 2.6 and dispersion_of(cfg) and \
-            cfg.material == "mohr-coulomb" and not cfg.dispersion_plastic:
+            cfg.material == "mohr-coulomb" and not dispersion_plastic_of(cfg):
         return (f"with kh = {cfg.kh:g} the yielded zone, where the dispersion correction's "
                 f"stiffness is off (it is an elastic-wave correction), runs the plain difference "
                 f"form, which has a growing mode there (measured at kh = 2.9): use kh <= 2.5, or "
-                f"--dispersion-plastic (the correction kept on yielded particles: stable at "
-                f"kh = 2.9, but it smooths the localisation)")
+                f"--dispersion-plastic on (the correction kept on yielded particles, the default "
+                f"above kh 2.6: stable at kh = 2.9, but it smooths the localisation)")
     if momentum_of(cfg) == "difference" and cfg.kh > 2.6 and not dispersion_of(cfg):
         return (f"with kh = {cfg.kh:g} the plain difference form has a growing mode on the row "
                 f"above the fixed base that no time step or Laplacian viscosity removes "
@@ -139,6 +139,14 @@ def dispersion_of(cfg: Ground2DConfig) -> bool:
     if cfg.dispersion != "auto":
         return cfg.dispersion == "compact"
     return cfg.method == "cspm" and momentum_of(cfg) == "difference"
+
+
+def dispersion_plastic_of(cfg: Ground2DConfig) -> bool:
+    """Whether the correction's stiffness stays on yielded particles (``auto``: where kh > 2.6,
+    since the plain difference form that runs there otherwise grows at kh 2.9)."""
+    if cfg.dispersion_plastic != "auto":
+        return cfg.dispersion_plastic == "on"
+    return cfg.kh > 2.6
 
 
 def hyper_of(cfg: Ground2DConfig) -> float:
@@ -283,9 +291,10 @@ def parser():
     p.add_argument("--dispersion", default=d.dispersion,
                    help="auto (compact with CSPM and the difference form), compact or none: the "
                         "compact-stencil correction of the dispersion")
-    p.add_argument("--dispersion-plastic", action="store_true",
-                   help="keep the correction's stiffness on yielded particles (stable at kh 2.9; "
-                        "smooths the localisation)")
+    p.add_argument("--dispersion-plastic", default=d.dispersion_plastic,
+                   help="auto, on or off: the correction's stiffness on yielded particles too "
+                        "(auto: on above kh 2.6, where it is needed for stability; it smooths "
+                        "the localisation)")
     p.add_argument("--hyper", type=float, default=d.hyper_alpha,
                    help="weight of the correction's grid-scale viscosity (default 0.02)")
     add_backend_args(p, "renders/ground_2d")
