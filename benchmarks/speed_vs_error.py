@@ -162,8 +162,9 @@ def _case2_run(spec, shared):
 
 
 def _common_checks(rows, quick, ref):
-    """Stability of every run and, for dp <= 0.5 m, CSPM's eta below SPH's at every kh:
-    (pass?, message) pairs, and the rows by (method, dp, kh)."""
+    """Stability of every run and, for dp <= 0.5 m, CSPM's eta below SPH's at every kh (a
+    stable CSPM run passes against an unstable SPH one): (pass?, message) pairs, and the rows
+    by (method, dp, kh)."""
     bad = [r for r in rows if not r["stable"]]
     out = [(not bad, f"stability: {len(rows) - len(bad)}/{len(rows)} runs with peak |v| <= 2x "
                      f"{ref}" + ("" if not bad else " — unstable: " + ", ".join(
@@ -173,9 +174,14 @@ def _common_checks(rows, quick, ref):
         for dp in sorted({r["dp"] for r in rows if r["dp"] <= 0.5}):
             for kh in KHS:
                 c, s = by.get(("cspm", dp, kh)), by.get(("sph", dp, kh))
-                if c and s:
-                    out.append((c["eta"] < s["eta"], f"dp={dp:g} kh={kh:g}: eta CSPM "
-                                                      f"{c['eta']:.3e} < SPH {s['eta']:.3e}"))
+                if c and s and c["stable"] and not s["stable"]:
+                    # a diverged run's error is unbounded: CSPM's finite eta is the lower
+                    out.append((True, f"dp={dp:g} kh={kh:g}: eta CSPM {c['eta']:.3e}, SPH "
+                                      f"unstable"))
+                elif c and s:
+                    out.append((c["stable"] and c["eta"] < s["eta"],
+                                f"dp={dp:g} kh={kh:g}: eta CSPM {c['eta']:.3e} < SPH "
+                                f"{s['eta']:.3e}"))
     return out, by
 
 

@@ -90,3 +90,19 @@ def test_given_ground_elastic_check_quick_then_a_finite_row_against_the_1d_fem_i
         rows = list(csv.DictReader(fh))
     assert len(rows) == 1 and rows[0]["boundary"] == "mirror" and not rows[0]["diverged"]
     assert 0 < float(rows[0]["eta"]) < 10 and float(rows[0]["surface_spread"]) < 1e-9
+
+
+def test_given_an_unstable_sph_run_then_a_stable_cspm_one_counts_as_lower_and_not_the_reverse():
+    mod = load_module()
+
+    def row(method, eta, stable):
+        return dict(method=method, dp=0.5, kh=2.9, eta=eta, stable=stable)
+    checks, _ = mod._common_checks([row("cspm", 1.4e-2, True), row("sph", float("nan"), False)],
+                                   False, "ref")
+    assert [ok for ok, _ in checks] == [False, True]      # stability fails (SPH), comparison holds
+    assert "SPH unstable" in checks[1][1]
+    checks, _ = mod._common_checks([row("cspm", float("nan"), False), row("sph", 2.0, True)],
+                                   False, "ref")
+    assert [ok for ok, _ in checks] == [False, False]
+    checks, _ = mod._common_checks([row("cspm", 3.0, True), row("sph", 2.0, True)], False, "ref")
+    assert [ok for ok, _ in checks] == [True, False]
