@@ -171,3 +171,13 @@ def test_given_the_elastic_check_at_dp_1m_then_the_correction_brings_point_b_ont
         out[disp] = eta(fem["t"], fem["surface_v_rel"], p["t"], p["v"][:, 0], t_end=t_end)
     assert out["auto"] < 1e-2, out
     assert out["none"] > 0.1, out
+
+
+def test_given_configs_then_the_scene_names_the_scheme_it_runs():
+    from taichi_sph.scenes.ground_2d import scheme_of
+    s = scheme_of(Ground2DConfig())
+    assert "dispersion correction beta 1.200 on unyielded particles" in s and "Laplacian" not in s
+    assert "on all particles" in scheme_of(Ground2DConfig(kh=2.9))
+    assert "on all particles" in scheme_of(Ground2DConfig(material="elastic"))
+    s = scheme_of(Ground2DConfig(method="sph"))
+    assert "dispersion" not in s and "Laplacian viscosity 0.01" in s

@@ -155,6 +155,22 @@ def hyper_of(cfg: Ground2DConfig) -> float:
     return 0.02 if cfg.hyper_alpha is None else float(cfg.hyper_alpha)
 
 
+def scheme_of(cfg: Ground2DConfig) -> str:
+    """One line naming the discretisation a configuration runs (printed by the scene)."""
+    from ..solver2d import dispersion_beta
+    parts = [cfg.method.upper(), f"kh {cfg.kh:g}", f"{momentum_of(cfg)} form",
+             f"{cfg.boundary} sides"]
+    if dispersion_of(cfg):
+        where = "all particles" if cfg.material == "elastic" or dispersion_plastic_of(cfg) \
+            else "unyielded particles"
+        parts.append(f"dispersion correction beta {dispersion_beta(cfg.kh):.3f} on {where}, "
+                     f"grid viscosity {hyper_of(cfg):g}")
+    lap = laplacian_of(cfg)
+    if lap > 0:
+        parts.append(f"Laplacian viscosity {lap:g}")
+    return ", ".join(parts)
+
+
 def laplacian_of(cfg: Ground2DConfig) -> float:
     if cfg.laplacian_alpha is not None:
         return float(cfg.laplacian_alpha)
@@ -314,6 +330,7 @@ def _main(argv=None):
     opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=a.out,
                       progress=not a.no_progress)
     res = run(cfg, opts)
+    print(f"{SCENE}: {scheme_of(cfg)}")
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.4g} s; "
           f"compile {res['compile_s']:.2f} s, run {res['wall_s']:.2f} s "
           f"({res['n_particles'] * res['n_steps'] / max(res['wall_s'], 1e-9):.3g} particle-steps/s)")
