@@ -241,7 +241,9 @@ class Solid2D:
                               "corrects that operator)")
         n = self.n if on else 1
         slots = self.grid.max_neighbours + 1
-        self.u = ti.Vector.field(2, float, shape=n)          # displacement
+        # displacement: fixed-particle solids integrate it (their x stays put); a Lagrangian
+        # one reads it as x - x0
+        self.u = ti.Vector.field(2, float, shape=self.n if (on or not self.lagrangian) else 1)
         self.Gu = ti.Matrix.field(2, 2, float, shape=n)      # its CSPM gradient, integrated
         self.Gv = ti.Matrix.field(2, 2, float, shape=n if self.hyper_alpha > 0.0 else 1)
         self.cw = ti.field(float, shape=(n, slots if on else 1))
@@ -632,7 +634,7 @@ class Solid2D:
             if fl & FLAG_ROLLER_Y:
                 v[1] = 0.0
             self.ps.v[i] = v
-            if ti.static(self.disp_beta > 0.0):
+            if ti.static(not self.lagrangian):
                 self.u[i] += dt * v
             if ti.static(self.lagrangian):
                 xn = self.ps.x[i] + dt * v
@@ -727,8 +729,9 @@ class Solid2D:
             return self.particle_array(f)[:m]
         x = pa(self.ps.x)
         s = pa(self.sigma)
+        disp = x - pa(self.x0) if self.lagrangian else pa(self.u)
         out = dict(x=x, v=pa(self.ps.v), stress=s[:, :2, :2], stress_zz=s[:, 2, 2],
-                   displacement=x - pa(self.x0),
+                   displacement=disp,
                    boundary=((pa(self.ps.flags) & (FLAG_BOUNDARY | FLAG_STRESS_FREE)) != 0).astype(np.int8))
         if self.plastic:
             out["plastic_strain"] = pa(self.eps_p)

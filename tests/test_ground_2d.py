@@ -203,3 +203,18 @@ def test_given_the_paper_case_3_at_dp_1m_then_side_images_bring_point_b_onto_the
         assert e < 0.06
     else:
         assert e > 0.3           # the half-kernel side columns: an order of magnitude worse
+
+
+def test_given_fixed_particles_then_the_displacement_written_is_the_integrated_velocity(ti64):
+    """The ground's particles stay on their lattice (small strain), so its displacement is the
+    integral of the velocity, not x - x0 (which is zero there)."""
+    from taichi_sph.scenes.ground_2d import simulate
+    res = simulate(Ground2DConfig(dp=2.0, material="elastic", t_end=8.0, frame_dt=8.0),
+                   RunOptions())
+    p = res["probes"]["B"]
+    t_last, last = res["frames"][-1]
+    b = int(np.argmin(np.linalg.norm(last["x"] - np.asarray(p["x"]), axis=1)))
+    ux = np.trapezoid(p["v"][:, 0], p["t"])    # the probe's v, sampled every 0.01 s
+    assert abs(last["displacement"][b, 0]) > 1e-3
+    assert last["displacement"][b, 0] == pytest.approx(ux, rel=2e-2, abs=1e-5)
+    assert np.abs(last["x"] - res["x0"]).max() == 0.0

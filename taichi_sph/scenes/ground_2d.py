@@ -4,7 +4,8 @@ A 20 m x 10 m ground on a regular particle lattice (fixed particles, small strai
 Cases 1-3), bottom row moving with the base (relative frame: the base acceleration enters as a
 body force), side columns with vertical velocity fixed and horizontal free (the paper's choice),
 the top row stress-free, viscous damping -c v (c = 0.2 1/s), geostatic initial stress. Probe ``B``
-is the surface particle at mid-width (the paper's Point B).
+is the surface particle at mid-width (the paper's Point B). The frames' ``displacement`` is the integral of the velocity
+relative to the base (the particles themselves stay on their lattice).
 
 Boundaries (``boundary``). ``mirror`` (default): image particles within one support beyond each
 roller side, copied every step from the real particle they mirror (``solver2d.wall_ghosts``):
