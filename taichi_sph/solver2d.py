@@ -25,7 +25,7 @@ pass 2:
      [+ artificial stress] [+ the compact-stencil dispersion correction and its grid-scale
      viscosity, fixed particles only: see :meth:`Solid2D._setup_dispersion`], in one sweep;
      then v += dt a with the constraints (fixed: v = 0, moving with the base; rollers),
-     [dispersion] u += dt v, and [lagrangian] x += dt v.
+     [fixed particles] u += dt v (their displacement), and [lagrangian] x += dt v.
 
 So a step is kick-drift with the stress updated from the new velocities on the configuration
 they act in; no gradient weights are stored (grad W and the per-particle L_i, psi_i suffice).
@@ -208,8 +208,8 @@ class Solid2D:
         (zero normal derivative, the traction-free condition of a laterally uniform layer).
 
         With a plastic material the term is off on particles that have yielded (``gate``, the
-        default; compile-time):
-        it is an elastic-wave correction, and on the total displacement of a yielding zone its
+        default; compile-time; the Case 3 scene keeps it on above kh 2.6, where the plain form
+        in the yielded zone grows): it is an elastic-wave correction, and on the total displacement of a yielding zone its
         elastic O(dp^2) stiffness resists localisation (measured on the Case 3 ground: the
         bottom-corner concentration and the bands smoothed away, eta against the FEM stuck at
         1e-2 from dp 0.5 m on).
