@@ -360,20 +360,19 @@ class Solid2D:
         self._geometry()
 
     @ti.func
-    def grad_u(self, i):
-        """grad u as the momentum equation sees it: zero where the stress is assigned zero
-        (the free surface), as sigma is."""
-        g = self.Gu[i]
+    def surface_grad(self, g, i):
+        """A gradient (of u or v) as the momentum equation sees it at particle i: zero where
+        the stress is assigned zero (the free surface), as sigma is."""
+        out = g
         if self.is_free(i):
-            g = ti.Matrix.zero(float, 2, 2)
-        return g
+            out = ti.Matrix.zero(float, 2, 2)
+        return out
 
     @ti.func
-    def grad_v(self, i):
-        g = self.Gv[i]
-        if self.is_free(i):
-            g = ti.Matrix.zero(float, 2, 2)
-        return g
+    def compact_minus_wide(self, i, k, j, ldw, dval, dgrad):
+        """Pair k (particle j) of C(f)_i - (div grad f)_i, the dispersion correction's operator
+        pair, from f_j - f_i, (grad f)_j - (grad f)_i and L_i grad_i W_ij."""
+        return self.cw[i, k] * dval - self.ps.vol[j] * (dgrad @ ldw)
 
     @ti.func
     def s2(self, i):
@@ -567,17 +566,16 @@ class Solid2D:
             f = self.stress_self(i)
             extra = ti.Vector.zero(float, 2)
             xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.ps.rho[i]
-            wide = ti.Vector.zero(float, 2)     # dispersion correction: div grad u (CSPM)
-            comp = ti.Vector.zero(float, 2)     # and the compact Laplacian of u
+            # dispersion correction: C(u) - div grad u, and its velocity twin
+            corr_u = ti.Vector.zero(float, 2)
+            corr_v = ti.Vector.zero(float, 2)
             ui = ti.Vector.zero(float, 2)
             gui = ti.Matrix.zero(float, 2, 2)
-            if ti.static(self.disp_beta > 0.0):
-                ui, gui = self.u[i], self.grad_u(i)
-            wide_v = ti.Vector.zero(float, 2)
-            comp_v = ti.Vector.zero(float, 2)
             gvi = ti.Matrix.zero(float, 2, 2)
+            if ti.static(self.disp_beta > 0.0):
+                ui, gui = self.u[i], self.surface_grad(self.Gu[i], i)
             if ti.static(self.hyper_alpha > 0.0):
-                gvi = self.grad_v(i)
+                gvi = self.surface_grad(self.Gv[i], i)
             for k in range(self.grid.count[i]):
                 j = self.grid.nbr[i, k]
                 dwk = self.grid.dw[i, k]
@@ -607,18 +605,19 @@ class Solid2D:
                     f4 = fij * fij * fij * fij
                     extra += self.ps.mass[j] * f4 * ((self.rstress[i] + self.rstress[j]) @ dwk)
                 if ti.static(self.disp_beta > 0.0):
-                    wide += self.ps.vol[j] * ((self.grad_u(j) - gui) @ (self.L[i] @ dwk))
-                    comp += self.cw[i, k] * (self.u[j] - ui)
-                if ti.static(self.hyper_alpha > 0.0):
-                    wide_v += self.ps.vol[j] * ((self.grad_v(j) - gvi) @ (self.L[i] @ dwk))
-                    comp_v += self.cw[i, k] * (self.ps.v[j] - vi)
+                    ldw = self.L[i] @ dwk
+                    corr_u += self.compact_minus_wide(i, k, j, ldw, self.u[j] - ui,
+                                                      self.surface_grad(self.Gu[j], j) - gui)
+                    if ti.static(self.hyper_alpha > 0.0):
+                        corr_v += self.compact_minus_wide(i, k, j, ldw, self.ps.v[j] - vi,
+                                                          self.surface_grad(self.Gv[j], j) - gvi)
             if ti.static(self.disp_beta > 0.0):
                 on = 1.0
                 if ti.static(self.plastic and self.disp_gate):
                     on = 1.0 - ti.cast(self.yielded[i] != 0, float)
-                extra += on * self.disp_beta * self.G[i] / rhoi * (comp - wide)
+                extra += on * self.disp_beta * self.G[i] / rhoi * corr_u
             if ti.static(self.hyper_alpha > 0.0):
-                extra += self.hyper_alpha * self.h * cpi * (comp_v - wide_v)
+                extra += self.hyper_alpha * self.h * cpi * corr_v
             self.acc[i] = f / self.ps.rho[i] + ti.Vector([-ag, -self.gravity]) \
                 - self.damping_f[None] * self.ps.v[i] + self.f_eq[i] + extra
         # a few flops per particle: serial on the launching thread, which is cheaper than
