@@ -22,14 +22,18 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--repeats", type=int, default=1)
     p.add_argument("--no-profiler", action="store_true")
+    p.add_argument("--pair-lists", action="store_true",
+                   help="keep W / grad W per pair each step (the old step, for comparison)")
+    p.add_argument("--no-uniform-constants", action="store_true",
+                   help="read mass, density and volume per particle (the old step)")
     a = p.parse_args(argv)
     from taichi_sph import backend
     backend.init("cpu", a.threads, a.precision, kernel_profiler=not a.no_profiler)
     import taichi as ti
     from taichi_sph.config import SlopeConfig
     from taichi_sph.scenes.slope_collapse import build, shaking_motion
-    cfg = SlopeConfig(dp=a.dp, render=False)
-    m = build(cfg, shaking_motion(cfg))
+    cfg = SlopeConfig(dp=a.dp, render=False, pair_lists=a.pair_lists)
+    m = build(cfg, shaking_motion(cfg), uniform_constants=not a.no_uniform_constants)
     s, dt = m["solver"], m["dt"]
     t0 = time.perf_counter()
     s.step(dt)

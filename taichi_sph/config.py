@@ -335,7 +335,10 @@ class SlopeConfig(_Config):
     order); skin: the Verlet skin of the
     candidate lists as a fraction of the support 2h (the grid is binned again only when a
     particle has moved skin/2; the neighbours, kernels and CSPM matrices are recomputed exactly
-    every step either way; 0 = bin every step).
+    every step either way; 0 = bin every step); pair_lists: keep each step's neighbour
+    lists with W and grad W per pair (False, the default: nothing is stored per pair and the
+    force sweep evaluates grad W again from the candidates, faster here; they are kept anyway
+    where something reads them: art_stress > 0 or rebuild_every > 1).
     """
     method: str = "cspm"
     dp: float = 0.25
@@ -376,6 +379,7 @@ class SlopeConfig(_Config):
     rebuild_every: int = 1
     sort_every: int = 0
     skin: float = 0.2
+    pair_lists: bool = False
     field: str = "plastic_strain"
     renderer: str = "pyvista"
     render: bool = True
@@ -406,7 +410,7 @@ class SlopeConfig(_Config):
         _choice("renderer", self.renderer, ("pyvista", "ggui"))
         _motion_fields(self)
         _real("toe_x", self.toe_x)
-        for name in ("arias_window", "jaumann", "render"):
+        for name in ("arias_window", "jaumann", "render", "pair_lists"):
             _flag(name, getattr(self, name))
         if not isinstance(self.field, str) or not self.field:
             raise ConfigError(f"field must be the name of a particle field, got {self.field!r}")

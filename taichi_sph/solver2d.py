@@ -9,7 +9,10 @@ pass 1, per particle i (one sweep of its neighbours):
      2h + skin listed: at the first step and whenever a particle has moved skin/2 since the last
      binning (skin = 0: every step), so no neighbour within 2h is ever missed;
   1. [lagrangian] the neighbour search itself, over the candidates: W_ij and
-     grad_i W_ij cached, and in the same sweep the CSPM matrix A_i (eq. 2.9, so L_i = A_i^-1),
+     grad_i W_ij cached (``pair_lists``; without them nothing is stored per pair and pass 2
+     evaluates grad W again from the candidates, which is cheaper here than the store and
+     its reload: the slope's pass 1 0.83 -> 0.60 ms, pass 2 0.44 -> 0.49 ms at their
+     fastest, 2 threads), and in the same sweep the CSPM matrix A_i (eq. 2.9, so L_i = A_i^-1),
      the boundary vector psi_i = -sum_j V_j grad W_ij (eq. 3.7) and the velocity-gradient sum
      sum_j V_j (v_j - v_i) (x) grad W_ij (the paper's Case 4: kernels and CSPM matrices
      recomputed every step);
@@ -37,6 +40,10 @@ particles into cell order (everything handed out stays in the original order). `
 real ones across a wall; between the passes their stress, correction matrix and P are set from
 their source, after pass 2 their velocity, and no step updates them otherwise.
 
+Particle mass, density and volume are read when the solver is built (as G, lambda and c_p are);
+where each is the same for every particle it is a compile-time constant of the sweeps
+(``uniform_constants``: the same numbers, three loads per pair saved).
+
 Every option is a compile-time constant (``ti.static``): a fixed elastic scene compiles no
 neighbour rebuild, no plasticity, no capture.
 
@@ -48,6 +55,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from . import kernels
 from .neighbours import ERR_CANDIDATES, lattice_capacity
 from .particles import FLAG_BOUNDARY, FLAG_FIXED, FLAG_ROLLER_X, FLAG_ROLLER_Y, FLAG_STRESS_FREE
 
@@ -60,7 +68,8 @@ class Solid2D:
                  lap_alpha=0.0, momentum="symmetric",
                  capture=False, capture_eps=0.5, motion_acc=None, motion_dt=0.01, dp=1.0,
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
-                 ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True):
+                 ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True,
+                 pair_lists=True, uniform_constants=True):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -90,6 +99,22 @@ class Solid2D:
             raise ConfigError("art_stress > 0 needs the kernel values W_ij: build the "
                               "NeighbourGrid with kernel_values=True")
         self.capture, self.capture_eps = bool(capture), float(capture_eps)
+        # pair_lists=False (Lagrangian, rebuilt every step): the step keeps no per-pair lists;
+        # both sweeps evaluate grad W_ij again from the Verlet candidates (compile-time)
+        self.pair_lists = bool(pair_lists) or not self.lagrangian
+        if not self.pair_lists and self.art_stress > 0.0:
+            from .errors import ConfigError
+            raise ConfigError("art_stress > 0 reads W_ij from the neighbour lists: it needs "
+                              "pair_lists=True")
+        # particle mass, density and volume are read here, once (as G, lam, c_p are); uniform
+        # ones become compile-time constants of the sweeps (the same values, loads saved)
+        self.uniform = None
+        if uniform_constants:
+            mm, rr, vv = ps.mass.to_numpy(), ps.rho.to_numpy(), ps.vol.to_numpy()
+            if (mm == mm[0]).all() and (rr == rr[0]).all() and (vv == vv[0]).all():
+                self.uniform = (float(mm[0]), float(rr[0]), float(vv[0]))
+        self.has_uniform = self.uniform is not None
+        self.u_mass, self.u_rho, self.u_vol = self.uniform or (0.0, 0.0, 0.0)
         self.plastic = bool(getattr(material, "has_plasticity", False))
         from .kernels import w_np
         self.w_dp = float(w_np(self.dp, self.h, 2))   # W(dp) for the artificial-stress factor
@@ -342,7 +367,7 @@ class Solid2D:
             p = ti.Vector.zero(float, 2)
             for k in range(self.grid.count[i]):
                 j = self.grid.nbr[i, k]
-                g = self.ps.vol[j] * self.grid.dw[i, k]
+                g = self.vol_of(j) * self.grid.dw[i, k]
                 A += g.outer_product(self.ps.x[j] - self.ps.x[i])
                 p -= g
             self.set_geometry(i, A, p)
@@ -357,7 +382,14 @@ class Solid2D:
         if not self.capture:
             from .errors import ConfigError
             raise ConfigError("capture_boundary() needs a solver built with capture=True")
+        self._current_lists()
         self._geometry()
+
+    def _current_lists(self):
+        """Without pair lists the grid's lists are those of the last binning: search again at
+        the current positions before anything reads them."""
+        if not self.pair_lists:
+            self.grid.build(self.ps.x)
 
     @ti.func
     def surface_grad(self, g, i):
@@ -372,7 +404,28 @@ class Solid2D:
     def compact_minus_wide(self, i, k, j, ldw, dval, dgrad):
         """Pair k (particle j) of C(f)_i - (div grad f)_i, the dispersion correction's operator
         pair, from f_j - f_i, (grad f)_j - (grad f)_i and L_i grad_i W_ij."""
-        return self.cw[i, k] * dval - self.ps.vol[j] * (dgrad @ ldw)
+        return self.cw[i, k] * dval - self.vol_of(j) * (dgrad @ ldw)
+
+    @ti.func
+    def mass_of(self, j):
+        if ti.static(self.has_uniform):
+            return self.u_mass
+        else:
+            return self.ps.mass[j]
+
+    @ti.func
+    def rho_of(self, j):
+        if ti.static(self.has_uniform):
+            return self.u_rho
+        else:
+            return self.ps.rho[j]
+
+    @ti.func
+    def vol_of(self, j):
+        if ti.static(self.has_uniform):
+            return self.u_vol
+        else:
+            return self.ps.vol[j]
 
     @ti.func
     def s2(self, i):
@@ -395,7 +448,7 @@ class Solid2D:
         """
         f = ti.Vector.zero(float, 2)
         if ti.static(self.momentum == "difference"):
-            f = self.ps.vol[j] * ((self.s2(j) - self.s2(i)) @ (self.L[i] @ dwk))
+            f = self.vol_of(j) * ((self.s2(j) - self.s2(i)) @ (self.L[i] @ dwk))
         else:
             f = self.P[j] @ dwk
         return f
@@ -421,7 +474,7 @@ class Solid2D:
         self.assign_boundary_stress(i)
         s2 = self.s2(i)
         if ti.static(self.momentum == "symmetric"):
-            self.P[i] = self.ps.vol[i] * (s2 @ self.L[i])
+            self.P[i] = self.vol_of(i) * (s2 @ self.L[i])
         if ti.static(self.art_stress > 0.0):
             # closed-form principal stresses of the in-plane block (robust when they coincide)
             m = 0.5 * (s2[0, 0] + s2[1, 1])
@@ -431,7 +484,7 @@ class Solid2D:
             Q = ti.Matrix([[c, -sn], [sn, c]])
             eig = ti.Vector([m + rad, m - rad])
             r = ti.Vector.zero(float, 2)
-            rho2 = self.ps.rho[i] * self.ps.rho[i]
+            rho2 = self.rho_of(i) * self.rho_of(i)
             for d in ti.static(range(2)):
                 if eig[d] > 0.0:
                     r[d] = -self.art_stress * eig[d] / rho2
@@ -441,6 +494,7 @@ class Solid2D:
         """Constant forces that make the current stress an exact discrete equilibrium with
         gravity (no input) on particles with |psi| h > threshold (see :meth:`_equilibrate`).
         Returns how many particles got one."""
+        self._current_lists()
         self._pass1(0.0, False, False, False)
         if self.n_ghost:
             self._ghost_stress()
@@ -457,7 +511,7 @@ class Solid2D:
         for i in range(self.n_own):
             self.f_eq[i] = ti.Vector.zero(float, 2)
             if self.psi[i].norm() * self.h > threshold:
-                a = self.stress_force(i) / self.ps.rho[i] + ti.Vector([0.0, -self.gravity])
+                a = self.stress_force(i) / self.rho_of(i) + ti.Vector([0.0, -self.gravity])
                 self.f_eq[i] = -a
                 cnt += 1
         return cnt
@@ -517,22 +571,32 @@ class Solid2D:
             A = ti.Matrix.zero(float, 2, 2)
             p = ti.Vector.zero(float, 2)
             k = 0
-            for q in range(self.ncand[i]):
-                j = self.cand[i, q]
-                rij = xi - self.ps.x[j]
-                r2 = rij.norm_sqr()
-                if r2 < s2max:
-                    g = self.ps.vol[j] * self.grid.store(i, k, j, rij, ti.sqrt(r2))
-                    k += 1
+            if ti.static(self.pair_lists):
+                for q in range(self.ncand[i]):
+                    j = self.cand[i, q]
+                    rij = xi - self.ps.x[j]
+                    r2 = rij.norm_sqr()
+                    if r2 < s2max:
+                        g = self.vol_of(j) * self.grid.store(i, k, j, rij, ti.sqrt(r2))
+                        k += 1
+                        A -= g.outer_product(rij)
+                        p -= g
+                        Gv += (self.ps.v[j] - vi).outer_product(g)
+                self.grid.finish(i, k)
+            else:
+                # every candidate, without a branch: grad W is exactly 0 beyond 2h (and at j = i)
+                for q in range(self.ncand[i]):
+                    j = self.cand[i, q]
+                    rij = xi - self.ps.x[j]
+                    g = self.vol_of(j) * kernels.dw(rij, ti.sqrt(rij.norm_sqr()), self.h, 2)
                     A -= g.outer_product(rij)
                     p -= g
                     Gv += (self.ps.v[j] - vi).outer_product(g)
-            self.grid.finish(i, k)
             self.set_geometry(i, A, p)
         if ti.static(advance and not (self.lagrangian and rebuild)):
             for k in range(self.grid.count[i]):
                 j = self.grid.nbr[i, k]
-                Gv += (self.ps.v[j] - vi).outer_product(self.ps.vol[j] * self.grid.dw[i, k])
+                Gv += (self.ps.v[j] - vi).outer_product(self.vol_of(j) * self.grid.dw[i, k])
         if ti.static(advance):
             L2 = Gv @ self.L[i].transpose()     # (grad v)_ab = d v_a / d x_b
             if ti.static(self.disp_beta > 0.0):
@@ -565,7 +629,7 @@ class Solid2D:
         for i in range(self.n_own):
             f = self.stress_self(i)
             extra = ti.Vector.zero(float, 2)
-            xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.ps.rho[i]
+            xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.rho_of(i)
             # dispersion correction: C(u) - div grad u, and its velocity twin
             corr_u = ti.Vector.zero(float, 2)
             corr_v = ti.Vector.zero(float, 2)
@@ -576,15 +640,26 @@ class Solid2D:
                 ui, gui = self.u[i], self.surface_grad(self.Gu[i], i)
             if ti.static(self.hyper_alpha > 0.0):
                 gvi = self.surface_grad(self.Gv[i], i)
-            for k in range(self.grid.count[i]):
-                j = self.grid.nbr[i, k]
-                dwk = self.grid.dw[i, k]
+            nk = self.grid.count[i]
+            if ti.static(not self.pair_lists):
+                nk = self.ncand[i]
+            for k in range(nk):
+                j = 0
+                dwk = ti.Vector.zero(float, 2)
+                if ti.static(self.pair_lists):
+                    j = self.grid.nbr[i, k]
+                    dwk = self.grid.dw[i, k]
+                else:
+                    # the candidates again, grad W evaluated again (0 beyond 2h)
+                    j = self.cand[i, k]
+                    rk = xi - self.ps.x[j]
+                    dwk = kernels.dw(rk, ti.sqrt(rk.norm_sqr()), self.h, 2)
                 f += self.stress_pair(i, j, dwk)
                 # j = i adds nothing below (x_ii = 0, grad W_ii = 0); no branches in the sweep
                 if ti.static(self.lap_alpha > 0.0):
                     xij = xi - self.ps.x[j]
                     nu = self.lap_alpha * self.h * 0.5 * (cpi + self.cp[j])
-                    extra += 2.0 * nu * self.ps.vol[j] * xij.dot(dwk) / \
+                    extra += 2.0 * nu * self.vol_of(j) * xij.dot(dwk) / \
                         (xij.norm_sqr() + 0.01 * self.h * self.h) * (vi - self.ps.v[j])
                 if ti.static(self.av_alpha > 0.0):
                     # Monaghan's viscosity, acting only on approaching pairs (mu = 0 otherwise)
@@ -595,15 +670,15 @@ class Solid2D:
                         vx = ti.min(vx, 0.0)
                     mu = self.h * vx / (xij.norm_sqr() + 0.01 * self.h * self.h)
                     cbar = 0.5 * (cpi + self.cp[j])
-                    rbar = 0.5 * (rhoi + self.ps.rho[j])
+                    rbar = 0.5 * (rhoi + self.rho_of(j))
                     # -beta mu |mu| is Monaghan's +beta mu^2 where mu < 0 (to the last bit) and
                     # stays dissipative for separating pairs
                     pi_ij = (-self.av_alpha * cbar * mu - self.av_beta * mu * ti.abs(mu)) / rbar
-                    extra -= self.ps.mass[j] * pi_ij * dwk
+                    extra -= self.mass_of(j) * pi_ij * dwk
                 if ti.static(self.art_stress > 0.0):
                     fij = self.grid.w[i, k] / self.w_dp
                     f4 = fij * fij * fij * fij
-                    extra += self.ps.mass[j] * f4 * ((self.rstress[i] + self.rstress[j]) @ dwk)
+                    extra += self.mass_of(j) * f4 * ((self.rstress[i] + self.rstress[j]) @ dwk)
                 if ti.static(self.disp_beta > 0.0):
                     ldw = self.L[i] @ dwk
                     corr_u += self.compact_minus_wide(i, k, j, ldw, self.u[j] - ui,
@@ -618,7 +693,7 @@ class Solid2D:
                 extra += on * self.disp_beta * self.G[i] / rhoi * corr_u
             if ti.static(self.hyper_alpha > 0.0):
                 extra += self.hyper_alpha * self.h * cpi * corr_v
-            self.acc[i] = f / self.ps.rho[i] + ti.Vector([-ag, -self.gravity]) \
+            self.acc[i] = f / self.rho_of(i) + ti.Vector([-ag, -self.gravity]) \
                 - self.damping_f[None] * self.ps.v[i] + self.f_eq[i] + extra
         # a few flops per particle: serial on the launching thread, which is cheaper than
         # waking the worker threads (~0.1 ms per parallel loop on a virtual machine)
@@ -660,6 +735,10 @@ class Solid2D:
     def step(self, dt: float):
         if self.sort_every and self.step_count and self.step_count % self.sort_every == 0:
             self.sort_by_cell()
+        if not self.pair_lists and self.rebuild_every != 1:
+            from .errors import ConfigError
+            raise ConfigError(f"rebuild_every={self.rebuild_every}: a step between rebuilds reads "
+                              f"the neighbour lists, so it needs pair_lists=True")
         rebuild = self.lagrangian and self.step_count % self.rebuild_every == 0
         rebin = rebuild and (self._need_bin or self.skin == 0.0)
         self.grid.builds += int(rebin)

@@ -35,7 +35,8 @@ def block_solver(x, dp=0.1, kh=2.5):
     return s
 
 
-def _falling_block(kernel_values, art_stress=0.0, serial_update=True):
+def _falling_block(kernel_values, art_stress=0.0, serial_update=True, pair_lists=True,
+                   uniform_constants=True, mass_scale=None):
     """A 12 x 8 Mohr-Coulomb block (dp 0.1 m) on two fixed rows, Lagrangian, under gravity and a
     side kick: 40 steps with the neighbours rebuilt every step."""
     from taichi_sph.materials import MohrCoulomb
@@ -46,16 +47,21 @@ def _falling_block(kernel_values, art_stress=0.0, serial_update=True):
     n = len(x)
     flags = np.where(x[:, 1] < 1.5 * dp, FLAG_FIXED, 0).astype(np.int32)
     ps, grid, ops = particle_set(x, dp, flags=flags, kernel_values=kernel_values)
+    if mass_scale is not None:                  # a non-uniform set: per-particle mass and volume
+        ps.from_numpy(x=x, mass=1900 * dp * dp * mass_scale, rho=np.full(n, 1900.0), flags=flags)
     s = Solid2D(ps, grid, ops, MohrCoulomb(5e3, 30.0, decomposition="plane_strain"),
                 G=np.full(n, 1e7), lam=np.full(n, 1e7), lagrangian=True, jaumann=True,
-                av_alpha=0.1, art_stress=art_stress, capture=True, dp=dp)
+                av_alpha=0.1, art_stress=art_stress, capture=True, dp=dp, pair_lists=pair_lists,
+                uniform_constants=uniform_constants)
     s.serial_update = serial_update
     v = np.zeros((n, 2))
     v[flags == 0, 0] = np.linspace(0, 2.0, int((flags == 0).sum()))
     s.set_velocity(v)
     for _ in range(40):
         s.step(1e-4)
-    return s.snapshot()
+    out = s.snapshot()
+    out["uniform"] = s.uniform
+    return out
 
 
 def test_given_a_grid_without_kernel_values_then_the_lagrangian_step_is_bitwise_the_same(ti64):
@@ -64,10 +70,75 @@ def test_given_a_grid_without_kernel_values_then_the_lagrangian_step_is_bitwise_
     _assert_same_moved_state(_falling_block(True), _falling_block(False))
 
 
-def _assert_same_moved_state(a, b):
+def _assert_same_moved_state(a, b, rtol=0.0):
     for k in ("x", "v", "stress", "plastic_strain"):
-        assert np.array_equal(a[k], b[k]), k
+        if rtol == 0.0:
+            assert np.array_equal(a[k], b[k]), k
+        else:
+            assert np.abs(a[k] - b[k]).max() <= rtol * np.abs(a[k]).max(), k
+    assert np.array_equal(a["boundary"], b["boundary"])
     assert np.abs(a["v"]).max() > 0.1        # it moved
+
+
+def test_given_no_pair_lists_then_the_lagrangian_step_is_the_stored_one_to_round_off(ti64):
+    """Without pair lists nothing is stored per pair: both sweeps evaluate grad W from the
+    Verlet candidates (beyond 2h it is exactly 0). The same state after 40 rebuilt steps, up to
+    the compiler's ordering of the same operations."""
+    _assert_same_moved_state(_falling_block(False, pair_lists=True),
+                             _falling_block(False, pair_lists=False), rtol=1e-12)
+
+
+def test_given_uniform_particles_then_their_constants_are_baked_and_the_step_unchanged(ti64):
+    a = _falling_block(False, uniform_constants=False)
+    b = _falling_block(False, uniform_constants=True)
+    assert a["uniform"] is None
+    assert b["uniform"] == pytest.approx((1900 * 0.1 * 0.1, 1900.0, 0.1 * 0.1))
+    _assert_same_moved_state(a, b, rtol=1e-12)
+
+
+def test_given_non_uniform_masses_then_nothing_is_baked_and_the_masses_count(ti64):
+    """A set whose masses differ keeps its per-particle loads (the check is exact), and the
+    masses do enter the step: it differs from the uniform one."""
+    scale = np.linspace(0.9, 1.1, 120)
+    a = _falling_block(False, mass_scale=scale)
+    b = _falling_block(False, mass_scale=scale, uniform_constants=False)
+    assert a["uniform"] is None
+    _assert_same_moved_state(a, b)
+    c = _falling_block(False)
+    assert np.abs(a["v"] - c["v"]).max() > 1e-3 * np.abs(c["v"]).max()
+
+
+def test_given_no_pair_lists_then_what_needs_them_refuses_or_searches_again(ti64):
+    """The artificial stress reads W_ij from the lists and a step between rebuilds reads the
+    lists: both refuse to run without them; capturing the boundary searches again first."""
+    from taichi_sph.errors import ConfigError
+    from taichi_sph.materials import LinearElastic
+    from taichi_sph.particles import FLAG_BOUNDARY
+    from taichi_sph.solver2d import Solid2D
+    with pytest.raises(ConfigError, match="pair_lists=True"):
+        _falling_block(True, art_stress=0.3, pair_lists=False)
+    dp = 0.1
+    x = lattice(20, 12, dp)
+    n = len(x)
+    flags = []
+    for pair_lists in (True, False):
+        ps, grid, ops = particle_set(x, dp)
+        s = Solid2D(ps, grid, ops, LinearElastic(), G=np.full(n, 1e6), lam=np.full(n, 1e6),
+                    lagrangian=True, capture=True, dp=dp, pair_lists=pair_lists, gravity=0.0)
+        v = np.zeros((n, 2))
+        v[x[:, 0] > 0.95, 0] = 40.0                 # the right half pulled away: a crack opens
+        s.set_velocity(v)
+        for _ in range(20):
+            s.kinematic_step(1e-3)
+        s.capture_boundary()
+        flags.append((s.ps.flags.to_numpy() & FLAG_BOUNDARY) != 0)
+        if not pair_lists:
+            s.rebuild_every = 2
+            with pytest.raises(ConfigError, match="rebuild_every=2"):
+                s.step(1e-5)
+    assert np.array_equal(flags[0], flags[1])
+    face = np.isclose(x[:, 0], 0.9) | np.isclose(x[:, 0], 1.0)
+    assert flags[1][face].all()                     # both crack faces captured
 
 
 def test_given_pass_two_update_serial_or_parallel_then_the_lagrangian_step_is_bitwise_the_same(ti64):
@@ -260,7 +331,7 @@ def test_given_a_verlet_skin_then_the_run_matches_binning_every_step(ti64):
     from taichi_sph.scenes import slope_collapse as sc
     out = []
     for skin in (0.0, 0.2):
-        cfg = SlopeConfig(dp=2.0, render=False, sort_every=0, skin=skin)
+        cfg = SlopeConfig(dp=2.0, render=False, sort_every=0, skin=skin, pair_lists=True)
         m = sc.build(cfg, sc.shaking_motion(cfg))
         s, dt = m["solver"], m["dt"]
         s.t = 3.0

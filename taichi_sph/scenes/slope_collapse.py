@@ -54,7 +54,7 @@ def particles(cfg: SlopeConfig):
     return x, mat
 
 
-def build(cfg: SlopeConfig, motion):
+def build(cfg: SlopeConfig, motion, uniform_constants: bool = True):
     from ..materials import MohrCoulomb, lame_from_vs
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
@@ -94,7 +94,9 @@ def build(cfg: SlopeConfig, motion):
                      av_beta=cfg.viscosity_beta, art_stress=cfg.art_stress, capture=True,
                      capture_eps=cfg.capture_eps, motion_acc=motion.acc, motion_dt=motion.dt,
                      dp=cfg.dp, probes={"crest": crest}, record_every=rec_every, n_records=n_rec,
-                     sort_every=cfg.sort_every, skin=cfg.skin)
+                     sort_every=cfg.sort_every, skin=cfg.skin,
+                     pair_lists=cfg.pair_lists or cfg.art_stress > 0 or cfg.rebuild_every > 1,
+                     uniform_constants=uniform_constants)
     solver.rebuild_every = cfg.rebuild_every
     solver.set_stress(geostatic_stress(surface_y(cfg, x[:, 0]) - x[:, 1], np.full(n, cfg.density),
                                        np.full(n, cfg.nu), cfg.gravity))
@@ -309,6 +311,9 @@ def parser():
                    help="steps between sorting particles into cell order (0 = never)")
     p.add_argument("--skin", type=float, default=d.skin,
                    help="Verlet skin of the candidate lists, fraction of 2h (0 = bin every step)")
+    p.add_argument("--pair-lists", action="store_true",
+                   help="keep W and grad W per neighbour pair each step (default: grad W "
+                        "evaluated again in the force sweep, faster)")
     p.add_argument("--field", default=d.field, help="colour field of the video")
     p.add_argument("--renderer", default=d.renderer, help="pyvista or ggui")
     p.add_argument("--no-render", action="store_true")
@@ -326,7 +331,8 @@ def _main(argv=None):
                       cohesion_residual=a.cohesion_residual, phi_residual=a.phi_residual, cfl=a.cfl,
                       capture_eps=a.capture_eps, viscosity_alpha=a.viscosity, art_stress=a.art_stress,
                       jaumann=not a.no_jaumann, rebuild_every=a.rebuild_every,
-                      sort_every=a.sort_every, skin=a.skin, field=a.field, renderer=a.renderer,
+                      sort_every=a.sort_every, skin=a.skin, pair_lists=a.pair_lists,
+                      field=a.field, renderer=a.renderer,
                       render=not a.no_render, frame_dt=a.frame_dt, render_dt=a.render_dt)
     opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=a.out,
                       progress=not a.no_progress)
