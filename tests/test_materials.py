@@ -120,6 +120,13 @@ def test_given_plane_strain_stresses_incl_coincident_when_decomposed_then_exact_
     A[100:150, 2, 2] = A[100:150, 0, 0]            # sigma_zz equals sigma_xx (xy = 0)
     A[100:150, 0, 1] = A[100:150, 1, 0] = 0.0
     A[150:160] = -3.0e5 * np.eye(3)                # hydrostatic
+    # the half-angle branches at their ends: sxx < syy with xy = 0, -0 and tiny (theta near
+    # +-pi/2), sxx = syy with xy != 0 (theta = +-pi/4)
+    A[160:190, 0, 0] = A[160:190, 1, 1] - np.abs(rng.normal(scale=1e5, size=30))
+    A[160:170, 0, 1] = A[160:170, 1, 0] = 0.0
+    A[170:180, 0, 1] = A[170:180, 1, 0] = -0.0
+    A[180:190, 0, 1] = A[180:190, 1, 0] = rng.normal(scale=1e-9, size=10)
+    A[190:200, 0, 0] = A[190:200, 1, 1]
     vals, vecs = principal_numpy(A, method="plane_strain")
     _check_decomposition(A, vals, vecs, rtol=1e-14)
     # z stays a principal direction: one column is exactly +-e_z, the others have no z part

@@ -86,6 +86,9 @@ def principal_plane_strain(sigma):
     Closed form on the in-plane 2x2 block: s = m +- r with m = (sxx + syy) / 2,
     r = sqrt(((sxx - syy) / 2)^2 + sxy^2), direction theta = atan2(sxy, (sxx - syy) / 2) / 2
     (theta = 0 when r = 0, so coincident eigenvalues are handled); sigma_zz is principal along z.
+    cos and sin of theta come without trigonometry, from cos 2 theta = h / r and
+    sin 2 theta = sxy / r by the half-angle formula for the larger of the two (well conditioned:
+    it is >= 1/sqrt 2) and sin 2 theta = 2 sin cos for the other.
     Returns ``(vals, Q)``: vals sorted descending (3-vector), Q with the unit eigenvectors as
     columns, sigma = Q diag(vals) Q^T.
     """
@@ -93,9 +96,17 @@ def principal_plane_strain(sigma):
     m = 0.5 * (sigma[0, 0] + sigma[1, 1])
     b = sigma[0, 1]
     r = ti.sqrt(h * h + b * b)
-    th = 0.5 * ti.atan2(b, h)
-    cs = ti.cos(th)
-    sn = ti.sin(th)
+    cs = 1.0
+    sn = 0.0
+    if r > 0.0:
+        if h >= 0.0:                    # |theta| <= pi/4: cos theta >= 1/sqrt 2
+            cs = ti.sqrt(0.5 * (1.0 + h / r))
+            sn = b / (2.0 * r * cs)
+        else:                           # |theta| > pi/4: |sin theta| > 1/sqrt 2, same sign as b
+            sn = ti.sqrt(0.5 * (1.0 - h / r))
+            if b < 0.0:
+                sn = -sn
+            cs = b / (2.0 * r * sn)
     vals = ti.Vector([m + r, m - r, sigma[2, 2]], dt=float)
     Q = ti.Matrix([[cs, -sn, 0.0], [sn, cs, 0.0], [0.0, 0.0, 1.0]], dt=float)
     return _sort3_desc(vals, Q)
