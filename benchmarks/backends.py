@@ -62,7 +62,7 @@ ROOT = HERE.parents[1]
 BACKENDS = ("cpu", "cuda", "vulkan", "metal", "opengl")
 SCENES = ("slope", "ground")
 DEFAULT_DP = {"slope": 0.25, "ground": 0.125}   # about 9,800 and 13,000 particles
-COLUMNS = ("scene", "backend", "arch", "threads", "precision", "status", "reason", "device",
+COLUMNS = ("scene", "backend", "arch", "threads", "pinned", "precision", "status", "reason", "device",
            "dp", "n_particles", "steps", "warmup", "repeats", "dt", "build_s", "first_step_s",
            "compile_s", "taichi_compile_s", "step_ms", "step_ms_best", "psteps_per_s",
            "psteps_per_s_best", "speedup_vs_cpu1", "rss_init_mb", "rss_end_mb", "peak_rss_mb",
@@ -145,32 +145,11 @@ def cuda_device_mem_mb() -> float | None:
 
 def init_backend(arch: str, threads, precision: str, kernel_profiler: bool = False,
                  offline_cache: bool = True):
-    """``taichi_sph.backend.init``, with Taichi's kernel profiler switched on if asked.
-
-    ``backend.init`` has no ``kernel_profiler`` flag (yet); until it has, the flag is passed to
-    ``ti.init`` by wrapping it for the duration of this one call, in this subprocess only.
-    """
-    import inspect
-
-    import taichi as ti
-
+    """``taichi_sph.backend.init`` (its default thread placement: the CPU workers are pinned one
+    per CPU where there are no more of them than CPUs; ``TAICHI_SPH_PIN=off`` leaves them free)."""
     from taichi_sph import backend
-    kw = dict(offline_cache=offline_cache)
-    if not kernel_profiler:
-        return backend.init(arch, threads, precision, **kw)
-    if "kernel_profiler" in inspect.signature(backend.init).parameters:
-        return backend.init(arch, threads, precision, kernel_profiler=True, **kw)
-    real_init = ti.init
-
-    def init_with_profiler(*args, **kwargs):
-        kwargs["kernel_profiler"] = True
-        return real_init(*args, **kwargs)
-
-    ti.init = init_with_profiler
-    try:
-        return backend.init(arch, threads, precision, **kw)
-    finally:
-        ti.init = real_init
+    return backend.init(arch, threads, precision, kernel_profiler=kernel_profiler,
+                        offline_cache=offline_cache)
 
 
 def build_scene(scene: str, dp: float):
@@ -222,7 +201,8 @@ def worker(spec: dict) -> dict:
         return dict(status="skipped", reason=str(e))
     import numpy as np
     import taichi as ti
-    out.update(arch=info.arch, threads=info.threads if spec["arch"] == "cpu" else "")
+    out.update(arch=info.arch, threads=info.threads if spec["arch"] == "cpu" else "",
+               pinned=" ".join(map(str, info.pinned)))   # the CPU of each worker ("" = free)
     out["rss_init_mb"] = rss_mb()
     _stage("build")
     t0 = time.perf_counter()

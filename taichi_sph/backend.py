@@ -11,6 +11,7 @@ import os
 
 import taichi as ti
 
+from . import affinity
 from .errors import BackendError
 
 ARCHS = ("cpu", "cuda", "vulkan", "metal", "opengl", "gpu")
@@ -25,6 +26,7 @@ class BackendInfo:
     requested_arch: str
     precision: str
     threads: int | None
+    pinned: tuple = ()          # the CPU each Taichi worker thread was pinned to (empty: none)
 
     @property
     def real(self):
@@ -35,15 +37,22 @@ class BackendInfo:
 _current: BackendInfo | None = None
 
 
+PIN_MODES = ("auto", "on", "off")
+
+
 def init(arch: str = "cpu", threads: int | None = None, precision: str = "f64",
          debug: bool = False, offline_cache: bool = True, log_level: str = "warn",
-         kernel_profiler: bool = False) -> BackendInfo:
+         kernel_profiler: bool = False, pin: str | None = None) -> BackendInfo:
     """Initialise Taichi.
 
     arch: one of ``cpu, cuda, vulkan, metal, opengl, gpu``.
     threads: CPU worker threads (CPU backend only; None = :func:`default_threads`, two per core).
     precision: ``f32`` or ``f64``, the default float of every field and kernel.
     kernel_profiler: collect per-kernel times (``ti.profiler.print_kernel_profiler_info()``).
+    pin: CPU backend on Linux, bind each Taichi worker thread to its own CPU
+    (:func:`taichi_sph.affinity.pin_workers`): ``auto`` (the default; ``TAICHI_SPH_PIN`` in the environment
+    overrides it) when there are no more workers than CPUs this process may use, ``on`` always
+    (round robin), ``off`` never.
     Raises :class:`BackendError` if the arch is unknown or unavailable (Taichi would silently
     fall back to the CPU; we refuse instead so benchmark figures are never mislabelled).
     """
@@ -54,6 +63,11 @@ def init(arch: str = "cpu", threads: int | None = None, precision: str = "f64",
         raise BackendError(f"unknown --precision {precision!r}; choose f32 or f64")
     if threads is not None and (int(threads) != threads or threads < 1):
         raise BackendError(f"--threads must be a positive integer, got {threads!r}")
+    if pin is None:
+        pin = os.environ.get("TAICHI_SPH_PIN", "auto")
+    if pin not in PIN_MODES:
+        raise BackendError(f"unknown thread pinning {pin!r} (TAICHI_SPH_PIN); choose one of "
+                           f"{', '.join(PIN_MODES)}")
     kwargs = dict(arch=getattr(ti, arch), default_fp=ti.f64 if precision == "f64" else ti.f32,
                   default_ip=ti.i32, debug=debug, offline_cache=offline_cache,
                   log_level=getattr(ti, log_level.upper(), ti.WARN), kernel_profiler=kernel_profiler)
@@ -71,8 +85,12 @@ def init(arch: str = "cpu", threads: int | None = None, precision: str = "f64",
                            f"(Taichi fell back to {actual})")
     if arch == "gpu" and actual in ("x64", "arm64"):
         raise BackendError("no GPU backend is available on this machine (Taichi fell back to CPU)")
+    pinned = ()
+    if arch == "cpu" and threads is not None and pin != "off" and affinity.can_pin():
+        if pin == "on" or threads <= len(os.sched_getaffinity(0)):
+            pinned = affinity.pin_workers(int(threads))
     _current = BackendInfo(arch=actual, requested_arch=arch, precision=precision,
-                           threads=threads)
+                           threads=threads, pinned=pinned)
     return _current
 
 
@@ -82,8 +100,10 @@ def default_threads() -> int:
     Oversubscribing by two hides the worker wake-up latency between the parallel loops of a
     step: on the project's 2-core machine the slope steps at 4.0-4.5e6 particle-steps/s with 4
     workers against 2.5-3.3e6 with 2, and the default slope run takes 235 s instead of 373 s
-    (benchmarks/README.md, "Speed"). Results do not depend on the thread count (the neighbour
-    lists and every per-particle sum are in a fixed order)."""
+    (session 2). Since the step has two parallel loops and 2 workers are pinned
+    (:mod:`taichi_sph.affinity`) the gap is small (session 8: default run 198 s with 4 workers,
+    210 s with 2 pinned; benchmarks/README.md, "Speed"). Results do not depend on the thread
+    count (the neighbour lists and every per-particle sum are in a fixed order)."""
     return 2 * (os.cpu_count() or 1)
 
 

@@ -15,7 +15,8 @@ from .errors import SimulationDiverged, TaichiSPHError
 def add_backend_args(p: argparse.ArgumentParser, default_out: str, default_precision="f64"):
     g = p.add_argument_group("backend and output")
     g.add_argument("--arch", default="cpu", help="Taichi backend: cpu, cuda, vulkan, metal, opengl, gpu")
-    g.add_argument("--threads", type=int, default=None, help="CPU worker threads (default: two per logical core, which measured fastest)")
+    g.add_argument("--threads", type=int, default=None, help="CPU worker threads (default: two per logical core, which measured fastest; "
+                   "no more than the CPUs are each pinned to one, TAICHI_SPH_PIN=off leaves them free)")
     g.add_argument("--precision", default=default_precision, help="f32 or f64")
     g.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")

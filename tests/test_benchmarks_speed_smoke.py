@@ -91,6 +91,12 @@ def test_given_cpu_runs_then_speed_compile_and_memory_figures_are_positive_and_f
     for r in ok:
         if r["backend"] == "cpu-1t":
             assert float(r["speedup_vs_cpu1"]) == pytest.approx(1.0)
+    # where the workers could be pinned (no more of them than CPUs), the row names their CPUs
+    import os
+    from taichi_sph import affinity
+    if affinity.can_pin() and len(os.sched_getaffinity(0)) >= 2 and not os.environ.get("TAICHI_SPH_PIN"):
+        for r in ok:
+            assert len(r["pinned"].split()) == int(r["threads"]), r
 
 
 def test_given_a_backend_that_is_not_there_then_it_is_skipped_with_a_one_line_reason(backends_out):
