@@ -50,9 +50,10 @@ def init(arch: str = "cpu", threads: int | None = None, precision: str = "f64",
     precision: ``f32`` or ``f64``, the default float of every field and kernel.
     kernel_profiler: collect per-kernel times (``ti.profiler.print_kernel_profiler_info()``).
     pin: CPU backend on Linux, bind each Taichi worker thread to its own CPU
-    (:func:`taichi_sph.affinity.pin_workers`): ``auto`` (the default; ``TAICHI_SPH_PIN`` in the environment
-    overrides it) when there are no more workers than CPUs this process may use, ``on`` always
-    (round robin), ``off`` never.
+    (:func:`taichi_sph.affinity.pin_workers`): ``auto`` when there are no more workers than
+    CPUs this process may use, ``on`` always (round robin), ``off`` never; None (the default)
+    takes ``TAICHI_SPH_PIN`` from the environment, else ``auto``. The CPUs end up in
+    ``BackendInfo.pinned``.
     Raises :class:`BackendError` if the arch is unknown or unavailable (Taichi would silently
     fall back to the CPU; we refuse instead so benchmark figures are never mislabelled).
     """
