@@ -1,0 +1,79 @@
+"""Where the granular column's deposit is how thick: the final frame of a granular_collapse run.
+
+    python benchmarks/granular_deposit.py RUN.h5 [RUN.h5 ...] [--thickness 0.005,0.01,0.02]
+
+For each run file (written by ``python scenes/granular_collapse.py --out DIR``) it takes the
+last frame's moving particles, bins them in columns two spacings wide, takes each column's top
+(particle centre + dp/2) and prints the farthest particle and, for each thickness T, the far
+edge of the farthest column whose top is at least T above the floor. The run-out the scene
+reports follows the deposit to its last connected particle, however thin; this separates the
+body from a thin front layer (issue 7, case 2: the run-out grows with refinement while the
+edge of the 20 mm-thick body does not; benchmarks/README.md "Hard cases").
+
+Reads the HDF5 file only (h5py, NumPy): no solver code.
+"""
+import argparse
+import json
+import sys
+
+import h5py
+import numpy as np
+
+
+def deposit_edges(x: np.ndarray, dp: float, thicknesses) -> dict:
+    """x: (n, 2) positions of the moving particles [m]. Returns the front (farthest particle
+    edge) and, per thickness T, the far edge of the last 2 dp column whose top reaches T
+    (0.0 where none does)."""
+    x = np.asarray(x, float)
+    if x.ndim != 2 or x.shape[1] != 2 or len(x) == 0:
+        raise ValueError("x must be a non-empty (n, 2) array")
+    w = 2.0 * dp
+    col = np.floor(np.maximum(x[:, 0], 0.0) / w).astype(int)
+    top = np.zeros(col.max() + 1)
+    np.maximum.at(top, col, x[:, 1] + 0.5 * dp)
+    out = {"front": float(x[:, 0].max() + 0.5 * dp)}
+    for t in thicknesses:
+        k = np.nonzero(top >= t)[0]
+        out[f"{t:g}"] = float((k.max() + 1) * w) if len(k) else 0.0
+    return out
+
+
+def read_run(path):
+    """(x of the moving particles in the last frame, dp) from a granular_collapse run file."""
+    with h5py.File(path, "r") as f:
+        if "frames/x" not in f or "particles/fixed" not in f:
+            raise ValueError(f"{path}: not a granular_collapse run file (no frames/x or particles/fixed)")
+        cfg = json.loads(f.attrs["config"])
+        dp = float(cfg["scene"]["dp"])
+        x = f["frames/x"][-1]
+        fixed = f["particles/fixed"][:].astype(bool)
+    return x[~fixed], dp
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", help="granular_collapse.h5 files")
+    p.add_argument("--thickness", default="0.005,0.01,0.02",
+                   help="deposit thicknesses [m], comma-separated (default 0.005,0.01,0.02)")
+    a = p.parse_args(argv)
+    try:
+        ts = [float(t) for t in a.thickness.split(",")]
+        if any(t <= 0 for t in ts):
+            raise ValueError
+    except ValueError:
+        print(f"error: --thickness must be positive numbers, got {a.thickness!r}", file=sys.stderr)
+        return 2
+    for path in a.runs:
+        try:
+            x, dp = read_run(path)
+        except (OSError, ValueError, KeyError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        e = deposit_edges(x, dp, ts)
+        edges = ", ".join(f">= {t * 1e3:g} mm: {e[f'{t:g}']:.3f} m" for t in ts)
+        print(f"{path}: dp {dp * 1e3:g} mm, front {e['front']:.4f} m; body edge where {edges}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""benchmarks/granular_deposit.py: the deposit's edges by thickness, on a deposit of known shape."""
+import json
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import granular_deposit  # noqa: E402
+
+DP = 0.01
+
+
+def _deposit():
+    """A 3-particle (30 mm) thick body to x = 0.3 m and a one-particle (10 mm) layer to 0.4 m."""
+    body = [(x, y) for x in np.arange(0.005, 0.3, DP) for y in (0.005, 0.015, 0.025)]
+    layer = [(x, 0.005) for x in np.arange(0.305, 0.4, DP)]
+    return np.array(body + layer)
+
+
+def test_given_a_body_and_a_thin_layer_then_each_thickness_finds_its_own_edge():
+    e = granular_deposit.deposit_edges(_deposit(), DP, [0.005, 0.012, 0.025, 0.05])
+    assert e["front"] == pytest.approx(0.4)
+    assert e["0.005"] == pytest.approx(0.4)      # the layer counts
+    assert e["0.012"] == pytest.approx(0.3)      # only the body
+    assert e["0.025"] == pytest.approx(0.3)
+    assert e["0.05"] == 0.0                      # nothing that thick
+
+
+def test_given_a_run_file_then_it_prints_the_edges_and_a_bad_file_exits_2(tmp_path, capsys):
+    x = _deposit()
+    wall = np.array([[-0.005, 0.05]])            # a fixed particle: ignored
+    run = tmp_path / "granular_collapse.h5"
+    with h5py.File(run, "w") as f:
+        f.attrs["config"] = json.dumps({"scene": {"dp": DP}})
+        f["frames/x"] = np.stack([np.vstack([x, wall])] * 2)
+        f["particles/fixed"] = np.r_[np.zeros(len(x), bool), True]
+    assert granular_deposit.main([str(run), "--thickness", "0.012"]) == 0
+    out = capsys.readouterr().out
+    assert "front 0.4000 m" in out and ">= 12 mm: 0.300 m" in out
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = np.zeros(3)
+    assert granular_deposit.main([str(other)]) == 2
+    assert "not a granular_collapse run file" in capsys.readouterr().err
+    assert granular_deposit.main([str(run), "--thickness", "-1"]) == 2
