@@ -8,7 +8,8 @@ last frame's moving particles, bins them in columns two spacings wide, takes eac
 edge of the farthest column whose top is at least T above the floor. The run-out the scene
 reports follows the deposit to its last connected particle, however thin; this separates the
 body from a thin front layer (issue 7, case 2: the run-out grows with refinement while the
-edge of the 20 mm-thick body does not; benchmarks/README.md "Hard cases").
+edge of the 20 mm-thick body does not; benchmarks/README.md "Hard cases"). It also prints how
+much of the initial top surface, from the wall, moved less than each of ``--moved``.
 
 Reads the HDF5 file only (h5py, NumPy): no solver code.
 """
@@ -38,16 +39,37 @@ def deposit_edges(x: np.ndarray, dp: float, thicknesses) -> dict:
     return out
 
 
+def undisturbed_top(x0: np.ndarray, u: np.ndarray, dp: float, moves) -> dict:
+    """x0, u: (n, 2) initial positions and displacements of the moving particles. For each
+    displacement M: the length of the initial top surface (the highest row), from its left end
+    (the wall), whose particles all moved less than M — the undisturbed flat top at a fixed
+    displacement rather than the scene's dp/2 (each length is known to dp)."""
+    x0 = np.asarray(x0, float)
+    un = np.linalg.norm(np.asarray(u, float), axis=1)
+    row = np.abs(x0[:, 1] - x0[:, 1].max()) < 1e-3 * dp
+    order = np.argsort(x0[row, 0])
+    xs, us = x0[row, 0][order], un[row][order]
+    out = {}
+    for m in moves:
+        bad = np.nonzero(us >= m)[0]
+        k = bad[0] if len(bad) else len(us)
+        out[f"{m:g}"] = float(xs[k - 1] - xs[0] + dp) if k > 0 else 0.0
+    return out
+
+
 def read_run(path):
-    """(x of the moving particles in the last frame, dp) from a granular_collapse run file."""
+    """(x, displacement of the moving particles in the last frame, dp) from a granular_collapse
+    run file."""
     with h5py.File(path, "r") as f:
-        if "frames/x" not in f or "particles/fixed" not in f:
-            raise ValueError(f"{path}: not a granular_collapse run file (no frames/x or particles/fixed)")
+        for k in ("frames/x", "frames/displacement", "particles/fixed"):
+            if k not in f:
+                raise ValueError(f"{path}: not a granular_collapse run file (no {k})")
         cfg = json.loads(f.attrs["config"])
         dp = float(cfg["scene"]["dp"])
         x = f["frames/x"][-1]
+        u = f["frames/displacement"][-1]
         fixed = f["particles/fixed"][:].astype(bool)
-    return x[~fixed], dp
+    return x[~fixed], u[~fixed], dp
 
 
 def main(argv=None) -> int:
@@ -55,23 +77,33 @@ def main(argv=None) -> int:
     p.add_argument("runs", nargs="+", help="granular_collapse.h5 files")
     p.add_argument("--thickness", default="0.005,0.01,0.02",
                    help="deposit thicknesses [m], comma-separated (default 0.005,0.01,0.02)")
+    p.add_argument("--moved", default="0.001,0.002,0.005",
+                   help="displacements [m] for the undisturbed top, comma-separated "
+                        "(default 0.001,0.002,0.005)")
     a = p.parse_args(argv)
-    try:
-        ts = [float(t) for t in a.thickness.split(",")]
-        if any(t <= 0 for t in ts):
-            raise ValueError
-    except ValueError:
-        print(f"error: --thickness must be positive numbers, got {a.thickness!r}", file=sys.stderr)
-        return 2
+    lists = {}
+    for name in ("thickness", "moved"):
+        text = getattr(a, name)
+        try:
+            lists[name] = [float(t) for t in text.split(",")]
+            if any(not t > 0 for t in lists[name]):
+                raise ValueError
+        except ValueError:
+            print(f"error: --{name} must be positive numbers, got {text!r}", file=sys.stderr)
+            return 2
+    ts, ms = lists["thickness"], lists["moved"]
     for path in a.runs:
         try:
-            x, dp = read_run(path)
+            x, u, dp = read_run(path)
         except (OSError, ValueError, KeyError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
         e = deposit_edges(x, dp, ts)
+        top = undisturbed_top(x - u, u, dp, ms)
         edges = ", ".join(f">= {t * 1e3:g} mm: {e[f'{t:g}']:.3f} m" for t in ts)
-        print(f"{path}: dp {dp * 1e3:g} mm, front {e['front']:.4f} m; body edge where {edges}")
+        tops = ", ".join(f"< {m * 1e3:g} mm: {top[f'{m:g}'] * 1e3:.1f} mm" for m in ms)
+        print(f"{path}: dp {dp * 1e3:g} mm, front {e['front']:.4f} m; body edge where {edges}; "
+              f"top moved {tops} from the wall")
     return 0
 
 

@@ -29,20 +29,36 @@ def test_given_a_body_and_a_thin_layer_then_each_thickness_finds_its_own_edge():
     assert e["0.05"] == 0.0                      # nothing that thick
 
 
+def test_given_a_top_row_moving_more_with_distance_then_the_undisturbed_length_is_where_it_passes_each_displacement():
+    x0 = np.array([(x, y) for x in np.arange(0.005, 0.2, DP) for y in (0.085, 0.095)])
+    u = np.zeros_like(x0)
+    u[:, 0] = np.maximum(x0[:, 0] - 0.05, 0.0) * 0.1      # 0 up to 50 mm, then 1 mm per 10 mm
+    top = granular_deposit.undisturbed_top(x0, u, DP, [0.0005, 0.0025, 1.0])
+    assert top["0.0005"] == pytest.approx(0.06)           # the 55 mm particle moved 0.5 mm
+    assert top["0.0025"] == pytest.approx(0.08)           # the 75 mm particle moved 2.5 mm
+    assert top["1"] == pytest.approx(0.2)                 # the whole top
+
+
 def test_given_a_run_file_then_it_prints_the_edges_and_a_bad_file_exits_2(tmp_path, capsys):
     x = _deposit()
     wall = np.array([[-0.005, 0.05]])            # a fixed particle: ignored
     run = tmp_path / "granular_collapse.h5"
+    u = np.zeros((len(x) + 1, 2))
+    top = np.r_[np.isclose(x[:, 1], 0.025), False]
+    u[top, 0] = x[top[:-1], 0] * 0.01             # the top row moves 1 % of its distance from the wall
     with h5py.File(run, "w") as f:
         f.attrs["config"] = json.dumps({"scene": {"dp": DP}})
-        f["frames/x"] = np.stack([np.vstack([x, wall])] * 2)
+        f["frames/x"] = np.stack([np.vstack([x, wall]) + u] * 2)
+        f["frames/displacement"] = np.stack([u] * 2)
         f["particles/fixed"] = np.r_[np.zeros(len(x), bool), True]
-    assert granular_deposit.main([str(run), "--thickness", "0.012"]) == 0
+    assert granular_deposit.main([str(run), "--thickness", "0.012", "--moved", "0.002"]) == 0
     out = capsys.readouterr().out
     assert "front 0.4000 m" in out and ">= 12 mm: 0.300 m" in out
+    assert "< 2 mm: 200.0 mm" in out             # the 195 mm particle of the top row moved 1.95 mm
     other = tmp_path / "other.h5"
     with h5py.File(other, "w") as f:
         f["x"] = np.zeros(3)
     assert granular_deposit.main([str(other)]) == 2
     assert "not a granular_collapse run file" in capsys.readouterr().err
     assert granular_deposit.main([str(run), "--thickness", "-1"]) == 2
+    assert granular_deposit.main([str(run), "--moved", "nan"]) == 2
