@@ -14,7 +14,9 @@ Cases (``--cases 1,2,...``; all by default), each writing a CSV (and most a PNG)
    gradient shows as a ratio that grows; a smooth field as a ratio ~ (k dp)^2 / 4.
 2. ``hard_granular``: the granular column collapse (``taichi_sph.scenes.granular_collapse``)
    to rest (KE < 1e-4 of the potential drop), run-out / final height against the planar laws,
-   at two resolutions.
+   at three resolutions (dp 10 / 5 / 2.5 mm; ``--quick``: 10 mm), with the edge of the deposit
+   at least 20 mm thick (``body_edge_20mm``) and the length of the initial top that moved less
+   than 5 mm (``top_moved_lt_5mm``), from ``benchmarks/granular_deposit.py``.
 3. ``hard_tension``: a plane-strain block pulled apart at both ends (prescribed velocities on
    three end columns, +-V), Lagrangian CSPM, with and without Gray-Monaghan artificial stress,
    for an elastic block and a cohesive Mohr-Coulomb block that softens to c = 0 on yielding
@@ -53,6 +55,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import granular_deposit  # noqa: E402  (benchmarks/granular_deposit.py)
 G0 = 9.80665
 
 
@@ -267,6 +271,13 @@ def case_granular(out: Path, quick: bool):
                    flat_top=me["flat_top"], core_fraction=me["core_fraction"],
                    n_thrown=me["n_thrown"], n_outside=me["n_outside"],
                    repulsion_steps=res["repulsion_steps"], n_fallback=res["n_fallback"])
+        # the body (deposit >= 20 mm thick) and the undisturbed top at a fixed 5 mm
+        # (benchmarks/granular_deposit.py: the HDF5 reader's measures, on the final state)
+        mv = ~np.asarray(res["fixed"], bool)
+        xf, uf = res["final"]["x"][mv], res["final"]["displacement"][mv]
+        edge = granular_deposit.deposit_edges(xf, dp, [0.02])["0.02"]
+        row.update(body_edge_20mm=edge, body_edge_20mm_norm=(edge - cfg.width) / cfg.width,
+                   top_moved_lt_5mm=granular_deposit.undisturbed_top(xf - uf, uf, dp, [0.005])["0.005"])
         rows.append(row)
         print(f"[2] dp={dp}: {json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})}",
               flush=True)
