@@ -7,8 +7,8 @@ machine, takes only its own run down):
 
 1. ``backend.init(arch, threads, precision)`` (CPU workers pinned one per CPU where there are no
    more of them than CPUs, ``pinned`` lists the CPUs; ``TAICHI_SPH_PIN=off`` leaves them free);
-   a backend that is not there is *skipped* with a one-line reason (``BackendError`` from :func:`taichi_sph.backend.init`, Taichi's own warning
-   appended, or the signal the subprocess died of and the stage it was in);
+   a backend that is not there is *skipped* with a one-line reason (``BackendError`` from
+   :func:`taichi_sph.backend.init`, Taichi's own warning appended, or the signal the subprocess died of and the stage it was in);
 2. the scene is built as its script builds it (``slope_collapse.build`` / ``ground_2d.build``:
    particles, neighbour grid, CSPM matrices, geostatic stress; ``build_s`` includes compiling the
    set-up kernels);

@@ -23,6 +23,19 @@ def _run_ns(tid: int) -> int:
         return 0
 
 
+@ti.kernel
+def _spin(m: ti.i32) -> ti.f32:
+    """A parallel loop long enough for every worker to take part (its sum is unused)."""
+    acc = 0.0
+    ti.loop_config(block_dim=16)
+    for i in range(m):
+        x = ti.cast(i, ti.f32) * 1e-6
+        for _ in range(400):
+            x = x * 0.999 + 1e-3
+        acc += x
+    return acc
+
+
 def pin_workers(n: int) -> tuple:
     """Bind Taichi's CPU worker threads, one per CPU round robin, and return the CPUs.
 
@@ -30,22 +43,13 @@ def pin_workers(n: int) -> tuple:
     a parallel loop on one vCPU for a while (their wake-ups are short and it keeps a wakee near
     its waker), and the slope's steps then take up to twice as long; bound to a CPU each they do
     not: 600-step windows of the slope on 2 threads ran at 5.0-5.55e6 particle-steps/s bound
-    against 3.95-5.3e6 unbound, alternating in one hour (benchmarks/README.md, "Speed"). The workers are found by running a short parallel
-    loop (again, up to eight times, until ``n`` threads have each taken a fair share of it) and
-    taking the ``n`` threads that ran most (Taichi names no thread); the launching thread stays
-    free. Results do not depend on it (nothing but the placement
-    changes). Returns ``()`` where nothing could be found or bound."""
-    @ti.kernel
-    def _spin(m: ti.i32) -> ti.f32:
-        acc = 0.0
-        ti.loop_config(block_dim=16)
-        for i in range(m):
-            x = ti.cast(i, ti.f32) * 1e-6
-            for _ in range(400):
-                x = x * 0.999 + 1e-3
-            acc += x
-        return acc
+    against 3.95-5.3e6 unbound, alternating in one hour (benchmarks/README.md, "Speed").
 
+    The workers are found by running :func:`_spin` (again, up to eight times, until ``n``
+    threads have each taken a fair share of it) and taking the ``n`` threads that ran most
+    (Taichi names no thread); the launching thread stays free. Results do not depend on it
+    (nothing but the placement changes). Returns ``()`` where nothing could be found or bound.
+    """
     main = threading.get_native_id()
     try:
         _spin(256)                                # compile, and start the pool

@@ -64,10 +64,11 @@ def init(arch: str = "cpu", threads: int | None = None, precision: str = "f64",
         raise BackendError(f"unknown --precision {precision!r}; choose f32 or f64")
     if threads is not None and (int(threads) != threads or threads < 1):
         raise BackendError(f"--threads must be a positive integer, got {threads!r}")
+    source = "pin"
     if pin is None:
-        pin = os.environ.get("TAICHI_SPH_PIN", "auto")
+        pin, source = os.environ.get("TAICHI_SPH_PIN", "auto"), "TAICHI_SPH_PIN"
     if pin not in PIN_MODES:
-        raise BackendError(f"unknown thread pinning {pin!r} (TAICHI_SPH_PIN); choose one of "
+        raise BackendError(f"unknown thread pinning {source}={pin!r}; choose one of "
                            f"{', '.join(PIN_MODES)}")
     kwargs = dict(arch=getattr(ti, arch), default_fp=ti.f64 if precision == "f64" else ti.f32,
                   default_ip=ti.i32, debug=debug, offline_cache=offline_cache,

@@ -47,10 +47,10 @@ def test_given_pin_off_or_more_workers_than_cpus_then_nothing_is_bound():
 
 
 def test_given_an_unknown_pin_mode_then_the_error_names_it(monkeypatch):
-    with pytest.raises(BackendError, match="thread pinning 'sometimes'"):
+    with pytest.raises(BackendError, match="thread pinning pin='sometimes'"):
         backend.init("cpu", threads=1, precision="f64", pin="sometimes")
     monkeypatch.setenv("TAICHI_SPH_PIN", "always")
-    with pytest.raises(BackendError, match="TAICHI_SPH_PIN"):
+    with pytest.raises(BackendError, match="TAICHI_SPH_PIN='always'"):
         backend.init("cpu", threads=1, precision="f64")
 
 
