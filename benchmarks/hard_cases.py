@@ -16,7 +16,9 @@ Cases (``--cases 1,2,...``; all by default), each writing a CSV (and most a PNG)
    to rest (KE < 1e-4 of the potential drop), run-out / final height against the planar laws,
    at three resolutions (dp 10 / 5 / 2.5 mm; ``--quick``: 10 mm), with the edge of the deposit
    at least 20 mm thick (``body_edge_20mm``) and the length of the initial top that moved less
-   than 5 mm (``top_moved_lt_5mm``), from ``benchmarks/granular_deposit.py``.
+   than 5 mm (``top_moved_lt_5mm``), from ``benchmarks/granular_deposit.py``; then (``variant``)
+   the viscosity halved and doubled at dp 5 mm, open grains (``open_packing``) and the
+   numerical viscosity relative to h (alpha = 0.1, approaching pairs) at the three dp.
 3. ``hard_tension``: a plane-strain block pulled apart at both ends (prescribed velocities on
    three end columns, +-V), Lagrangian CSPM, with and without Gray-Monaghan artificial stress,
    for an elastic block and a cohesive Mohr-Coulomb block that softens to c = 0 on yielding
@@ -236,11 +238,21 @@ def case_granular(out: Path, quick: bool):
     from taichi_sph.config_hard import GranularCollapseConfig
     from taichi_sph.config import RunOptions
     from taichi_sph.scenes import granular_collapse as gc
+    # (variant, dp, config fields): the default (physical viscosity nu = 5e-4 m^2/s) at three
+    # dp; its viscosity halved and doubled at dp 5 mm; with open grains at the three dp; and
+    # the numerical viscosity relative to h (alpha = 0.1, the scene's default before)
     dps = [0.01] if quick else [0.01, 0.005, 0.0025]
+    runs = [("default", dp, {}) for dp in dps]
+    if not quick:
+        runs += [("nu=2.5e-4", 0.005, dict(viscosity_nu=2.5e-4)),
+                 ("nu=1e-3", 0.005, dict(viscosity_nu=1e-3))]
+        runs += [("open", dp, dict(open_packing=True)) for dp in dps]
+        runs += [("alpha=0.1", dp, dict(viscosity_alpha=0.1)) for dp in dps]
     rows = []
-    for dp in dps:
-        cfg = GranularCollapseConfig(dp=dp, t_end=1.5, stop_at_rest=True, png=True)
-        opts = RunOptions(out=str(out / f"hard_granular_dp{dp * 1000:g}mm"), progress=False)
+    for variant, dp, extra in runs:
+        cfg = GranularCollapseConfig(dp=dp, t_end=1.5, stop_at_rest=True, png=True, **extra)
+        tag = "" if variant == "default" else "_" + variant.replace("=", "").replace(",", "_")
+        opts = RunOptions(out=str(out / f"hard_granular_dp{dp * 1000:g}mm{tag}"), progress=False)
         t0 = time.perf_counter()
         from taichi_sph.io import RunWriter
         from taichi_sph.runner import contract_attrs
@@ -259,7 +271,10 @@ def case_granular(out: Path, quick: bool):
         law = gc.scaling_laws(cfg.aspect_ratio)
         h = res["hist"]
         ke_rel = h["ke"][-1] / max(res["pe_drop"], 1e-30)
-        row = dict(dp=dp, n_column=res["n_column"], n_steps=res["n_steps"], dt=res["dt"],
+        row = dict(variant=variant, dp=dp, viscosity_nu=res["viscosity_nu"] or float("nan"),
+                   viscosity_alpha=res["viscosity_alpha"],
+                   viscosity_receding=cfg.viscosity_receding_used,
+                   open_packing=cfg.open_packing, n_column=res["n_column"], n_steps=res["n_steps"], dt=res["dt"],
                    wall_s=time.perf_counter() - t0, t_rest=res["t_rest"] if res["t_rest"] else float("nan"),
                    t_end=res["n_steps"] * res["dt"], ke_over_pe_drop_end=float(ke_rel),
                    ke_peak_over_pe_drop=float(h["ke"].max() / max(res["pe_drop"], 1e-30)),
@@ -279,7 +294,7 @@ def case_granular(out: Path, quick: bool):
         row.update(body_edge_20mm=edge, body_edge_20mm_norm=(edge - cfg.width) / cfg.width,
                    top_moved_lt_5mm=granular_deposit.undisturbed_top(xf - uf, uf, dp, [0.005])["0.005"])
         rows.append(row)
-        print(f"[2] dp={dp}: {json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})}",
+        print(f"[2] {variant} dp={dp}: {json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})}",
               flush=True)
     write_csv(out / "hard_granular.csv", rows)
     return rows

@@ -69,7 +69,7 @@ class Solid2D:
                  capture=False, capture_eps=0.5, motion_acc=None, motion_dt=0.01, dp=1.0,
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
                  ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True,
-                 pair_lists=True, uniform_constants=True):
+                 pair_lists=True, uniform_constants=True, open_packing=False):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -116,6 +116,17 @@ class Solid2D:
         self.has_uniform = self.uniform is not None
         self.u_mass, self.u_rho, self.u_vol = self.uniform or (0.0, 0.0, 0.0)
         self.plastic = bool(getattr(material, "has_plasticity", False))
+        # open_packing (cohesionless plastic materials, compile-time): a particle the return
+        # mapped to the stress-free apex while expanding past its elastic unloading is "open"
+        # (its grains out of contact) by that excess volumetric strain; it stays stress-free,
+        # whatever it is strained, until compaction has taken the excess back (see _sweep)
+        self.open_packing = bool(open_packing)
+        if self.open_packing:
+            from .errors import ConfigError
+            if not self.plastic or float(getattr(material, "c", 1.0)) != 0.0 or \
+                    float(getattr(material, "c_residual", 0.0) or 0.0) != 0.0:
+                raise ConfigError("open_packing needs a cohesionless plastic material (c = 0): "
+                                  f"got {material!r}")
         from .kernels import w_np
         self.w_dp = float(w_np(self.dp, self.h, 2))   # W(dp) for the artificial-stress factor
         n = self.n
@@ -126,6 +137,8 @@ class Solid2D:
         self.acc = ti.Vector.field(2, float, shape=n)
         self.x0 = ti.Vector.field(2, float, shape=n)
         self.eps_p = ti.field(float, shape=n)          # accumulated plastic strain (equivalent)
+        # open_packing: the volumetric strain by which a particle is open (0: in contact)
+        self.e_open = ti.field(float, shape=n if self.open_packing else 1)
         self.yielded = ti.field(ti.i32, shape=n)
         self.rstress = ti.Matrix.field(2, 2, float, shape=n)
         self.L = ti.Matrix.field(2, 2, float, shape=n)       # CSPM correction A_i^-1 (I for SPH)
@@ -611,13 +624,49 @@ class Solid2D:
                 w = 0.5 * (L2[0, 1] - L2[1, 0])
                 Wm = ti.Matrix([[0.0, w, 0.0], [-w, 0.0, 0.0], [0.0, 0.0, 0.0]])
                 s = s + dt * (Wm @ s - s @ Wm)
-            s_new, deps_p, y_new = self.mat.update(s, D * dt, self.G[i], self.lam[i],
-                                                   self.yielded[i])
+            s_new, deps_p, y_new = self._material_update(i, s, D, L2, dt)
             if ti.static(self.plastic):
                 self.eps_p[i] += ti.sqrt(2.0 / 3.0 * (deps_p * deps_p).sum())
                 self.yielded[i] = y_new
             self.sigma[i] = s_new
         self.finish_stress(i)
+
+    @ti.func
+    def _material_update(self, i, s, D, L2, dt):
+        """The material's stress update, and [open_packing] the open-grain state: a particle
+        the return maps to the stress-free apex while it expands by more than the elastic
+        unloading of the mean stress it had opens by that excess volumetric strain; an open
+        particle stays stress-free, whatever its strain rate, until compaction (the trace of
+        its velocity gradient) has taken the excess back. Without it a cohesionless particle
+        that has spread apart at zero stress takes up a compressive stress at its first
+        compaction, so a loosened layer carries load, and keeps its volume, at any spacing."""
+        s_new, deps_p, y_new = s, D * dt, self.yielded[i]
+        if ti.static(self.open_packing):
+            trd = (L2[0, 0] + L2[1, 1]) * dt
+            e = self.e_open[i]
+            if e > 0.0:
+                e2 = e + trd
+                self.e_open[i] = ti.max(e2, 0.0)
+                s_new = ti.Matrix.zero(float, 3, 3)
+                if e2 < 0.0:
+                    # back in contact within the step: the compaction past it loads the
+                    # stress-free grains (that fraction of the step's strain increment)
+                    s_new, deps_p, y_new = self.mat.update(s_new, D * (dt * e2 / trd),
+                                                           self.G[i], self.lam[i],
+                                                           self.yielded[i])
+                    deps_p += D * (dt * (1.0 - e2 / trd))
+            else:
+                s_new, deps_p, y_new = self.mat.update(s, D * dt, self.G[i], self.lam[i],
+                                                       self.yielded[i])
+                if s_new[0, 0] + s_new[1, 1] + s_new[2, 2] >= 0.0:
+                    # c = 0: the apex is the only admissible stress with p >= 0
+                    K = self.lam[i] + 2.0 / 3.0 * self.G[i]
+                    p_old = (s[0, 0] + s[1, 1] + s[2, 2]) / 3.0
+                    self.e_open[i] = ti.max(trd + p_old / K, 0.0)
+        else:
+            s_new, deps_p, y_new = self.mat.update(s, D * dt, self.G[i], self.lam[i],
+                                                   self.yielded[i])
+        return s_new, deps_p, y_new
 
     @ti.kernel
     def _pass2(self, t: float, dt: float, record: ti.i32, rec_index: ti.i32) -> float:
@@ -766,6 +815,8 @@ class Solid2D:
         fs = [ps.x, ps.v, ps.mass, ps.rho, ps.vol, ps.flags, ps.material, self.sigma,
               self.sigma0, self.G, self.lam, self.cp, self.acc, self.x0, self.eps_p, self.yielded,
               self.rstress, self.L, self.psi, self.P, self.f_eq, self.pid]
+        if self.open_packing:
+            fs.append(self.e_open)
         fs += [f for f in (ps.stress, ps.stress_zz) if f is not None] + list(ps.extra.values())
         return fs
 

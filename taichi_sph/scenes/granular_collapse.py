@@ -25,6 +25,23 @@ Without it a particle whose own stress has gone to the Mohr-Coulomb apex (zero: 
 moving particles at a time in the flow at dp 5 mm) rests on the floor's pressure but slides on
 it without friction, and the deposit's front ran out as a one-particle layer.
 
+Viscosity: the flowing grains carry a Newtonian viscosity fixed in physical units,
+``viscosity_nu`` (default 5e-4 m^2/s, the linearised rate-dependent part of the mu(I)
+rheology for 1-1.5 mm grains under a 1-2 cm flowing layer; see GranularCollapseConfig), as
+Monaghan's pair term on approaching and separating pairs with alpha = 8 nu / (Vp h). With the
+numerical viscosity instead (``viscosity_alpha``, relative to h, approaching pairs only) the
+dissipation vanishes with h, and the run-out grew with every refinement ((L_f - L0)/L0 = 0.71
+/ 0.95 / 1.20 at dp 10 / 5 / 2.5 mm) and 1 / 4 front particles ended cut off from the
+deposit at dp 5 / 2.5 mm.
+
+Open grains (``open_packing``, optional): a particle that the Mohr-Coulomb return puts at the
+stress-free apex while it expands by more than the elastic unloading of its mean stress is open
+by that excess volumetric strain (its grains out of contact) and stays stress-free, however it
+is strained, until compaction has taken the excess back (``Solid2D``; a granular material
+carries no stress looser than its loosest packing, as in Dunatunga & Kamrin's 2015 continuum
+model of granular flow). Off by default: the spreading is integrated from the SPH velocity
+divergence, which next to the floor and at coarse dp counts particles still in contact open.
+
 Measured: kinetic energy over time, the potential-energy drop, the time it comes to rest
 (KE < ``rest_ratio`` of the potential drop), run-out L_f (the deposit's front, from the wall),
 final height H_f (its top), the undisturbed flat top (the length of the initial top surface
@@ -234,15 +251,16 @@ def build(cfg: GranularCollapseConfig):
     dt = stable_dt(cfg.dp, vp, cfg.cfl)
     solver = Solid2D(ps, grid, ops, material, G=np.full(n, G), lam=np.full(n, lam),
                      lagrangian=True, jaumann=True, damping=cfg.damping, gravity=cfg.gravity,
-                     av_alpha=cfg.viscosity_alpha, av_beta=cfg.viscosity_beta,
-                     av_receding=cfg.viscosity_receding,
+                     av_alpha=cfg.viscosity_alpha_used(vp, h), av_beta=cfg.viscosity_beta,
+                     av_receding=cfg.viscosity_receding_used,
                      art_stress=cfg.art_stress, capture=cfg.capture, capture_eps=cfg.capture_eps,
-                     motion_acc=None, dp=cfg.dp)
+                     motion_acc=None, dp=cfg.dp, open_packing=cfg.open_packing)
     solver.set_stress(initial_stress(cfg, x))
     solver.remember_x0()
     m = dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, fixed=fixed, n_col=n_col, dt=dt,
              n=n, vp=vp, G=G, lam=lam, r0=cfg.dp, D=cfg.repulsion * cfg.gravity * cfg.height,
-             mu=math.tan(math.radians(cfg.base_friction_used)))
+             mu=math.tan(math.radians(cfg.base_friction_used)),
+             alpha=cfg.viscosity_alpha_used(vp, h))
     boundary_stress(m)
     m["n_rep"] = [0]
     nrm = np.zeros((n, 2))
@@ -444,7 +462,8 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
                 fixed=m["fixed"], mass=mass, t_rest=t_rest, at_rest=rest_since is not None,
                 stopped_early=stopped_early, ke_peak=ke0max, n_frames=n_frames,
                 pe_drop=float(h["pe_drop"][-1]), vp=m["vp"],
-                n_fallback=int(m["ops"].n_fallback[None]), repulsion_steps=m["n_rep"][0])
+                n_fallback=int(m["ops"].n_fallback[None]), repulsion_steps=m["n_rep"][0],
+                viscosity_alpha=m["alpha"], viscosity_nu=cfg.viscosity_nu_used)
 
 
 def run(cfg: GranularCollapseConfig, opts: RunOptions) -> dict:
@@ -469,7 +488,10 @@ def run(cfg: GranularCollapseConfig, opts: RunOptions) -> dict:
                     compile_time_s=res["compile_s"], runout=me["runout"],
                     final_height=me["height"], flat_top=me["flat_top"],
                     n_thrown=me["n_thrown"], t_rest=res["t_rest"] if res["t_rest"] is not None
-                    else float("nan"), ke_final=float(h["ke"][-1]), pe_drop=res["pe_drop"])
+                    else float("nan"), ke_final=float(h["ke"][-1]), pe_drop=res["pe_drop"],
+                    viscosity_alpha=res["viscosity_alpha"],
+                    viscosity_nu=res["viscosity_nu"] if res["viscosity_nu"] is not None
+                    else float("nan"))
     res["path"] = path
     res["png"] = plot_deposit(res, cfg, out / f"{SCENE}.png") if cfg.png else None
     return res
@@ -535,14 +557,22 @@ def parser():
     p.add_argument("--floor-length", type=float, default=d.floor_length,
                    help="floor (and domain) length from the wall [m]")
     p.add_argument("--cfl", type=float, default=d.cfl)
-    p.add_argument("--viscosity", type=float, default=d.viscosity_alpha, help="artificial viscosity alpha")
+    p.add_argument("--viscosity-nu", type=float, default=d.viscosity_nu,
+                   help="viscosity of the flowing grains [m^2/s] (default 5e-4; see "
+                        "GranularCollapseConfig)")
+    p.add_argument("--viscosity", type=float, default=d.viscosity_alpha,
+                   help="instead of --viscosity-nu: the numerical viscosity, Monaghan's alpha "
+                        "relative to h (it vanishes as dp is refined)")
     p.add_argument("--viscosity-receding", action="store_true",
-                   help="the artificial viscosity on separating pairs too (default: approaching only)")
+                   help="with --viscosity: on separating pairs too (default: approaching only)")
     p.add_argument("--art-stress", type=float, default=d.art_stress)
     p.add_argument("--damping", type=float, default=d.damping,
                    help="viscous damping -c v [1/s] (default 0: the column stops by friction)")
     p.add_argument("--base-friction", type=float, default=d.base_friction,
                    help="floor and wall friction angle [deg] (default: phi; 0 = off)")
+    p.add_argument("--open-packing", action=argparse.BooleanOptionalAction, default=d.open_packing,
+                   help="grains spread apart at zero stress stay stress-free until compacted "
+                        "back (c = 0 only; default off)")
     p.add_argument("--frame-dt", type=float, default=d.frame_dt)
     p.add_argument("--stop-at-rest", action="store_true", help="end once the column is at rest")
     p.add_argument("--no-png", action="store_true")
@@ -555,9 +585,11 @@ def _main(argv=None):
     cfg = GranularCollapseConfig(method=a.method, dp=a.dp, kh=a.kh, phi=a.phi, cohesion=a.cohesion,
                                  dilation=a.dilation, t_end=a.t_end, cfl=a.cfl,
                                  floor_length=a.floor_length,
-                                 viscosity_alpha=a.viscosity, art_stress=a.art_stress,
+                                 viscosity_alpha=a.viscosity, viscosity_nu=a.viscosity_nu,
+                                 art_stress=a.art_stress,
                                  base_friction=a.base_friction, damping=a.damping,
                                  viscosity_receding=a.viscosity_receding,
+                                 open_packing=a.open_packing,
                                  frame_dt=a.frame_dt, stop_at_rest=a.stop_at_rest,
                                  png=not a.no_png)
     opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=a.out,
@@ -570,6 +602,11 @@ def _main(argv=None):
     print(f"{SCENE}: {res['n_particles']} particles ({res['n_column']} in the column), "
           f"{res['n_steps']} steps of dt={res['dt']:.3g} s; compile {res['compile_s']:.1f} s, "
           f"run {res['wall_s']:.1f} s")
+    nu = res["viscosity_nu"]
+    print(f"  viscosity: " + (f"nu = {nu:g} m^2/s (alpha = {res['viscosity_alpha']:.3g} at this dp, "
+                              f"on approaching and separating pairs)" if nu is not None else
+                              f"numerical, alpha = {res['viscosity_alpha']:g} relative to h")
+          + ("; open grains" if cfg.open_packing else ""))
     print(f"  run-out L_f = {me['runout']:.4f} m, (L_f-L0)/L0 = {rn:.3f} "
           f"(Lube et al. 2005: {law['lube2005']['runout']:.3f}; Lajeunesse et al. 2005: "
           f"{law['lajeunesse2005']['runout']:.3f}); final height {me['height']:.4f} m "
