@@ -523,9 +523,12 @@ def plot_deposit(res, cfg: GranularCollapseConfig, png: Path) -> Path:
     ax.set_aspect("equal")
     ax.set_xlim(-(cfg.wall_cols + 1) * cfg.dp, min(cfg.floor_length, max(me["runout"] * 1.2, 0.35)))
     ax.set_ylim(-(cfg.floor_rows + 1) * cfg.dp, cfg.height * 1.2)
+    nu = res.get("viscosity_nu")
+    visc = f"nu={nu:g} m^2/s" if nu is not None else f"alpha={res.get('viscosity_alpha', 0):g}"
     ax.set_title(f"Granular collapse a={cfg.aspect_ratio:g}, phi={cfg.phi:g} deg, "
-                 f"{cfg.method.upper()} dp={cfg.dp * 1000:g} mm, t={res['n_steps'] * res['dt']:.2f} s; "
-                 f"H_f={me['height']:.3f} m, {me['n_thrown']} thrown out")
+                 f"{cfg.method.upper()} dp={cfg.dp * 1000:g} mm, {visc}\n"
+                 f"t={res['n_steps'] * res['dt']:.2f} s; H_f={me['height']:.3f} m, "
+                 f"{me['n_thrown']} thrown out", fontsize=10)
     ax.legend(fontsize=7, loc="upper right")
     h = res["hist"]
     drop = np.maximum(h["pe_drop"], 1e-30)
