@@ -9,7 +9,9 @@ edge of the farthest column whose top is at least T above the floor. The run-out
 reports follows the deposit to its last connected particle, however thin; this separates the
 body from a thin front layer (issue 7, case 2: the run-out grows with refinement while the
 edge of the 20 mm-thick body does not; benchmarks/README.md "Hard cases"). It also prints how
-much of the initial top surface, from the wall, moved less than each of ``--moved``.
+much of the initial top surface, from the wall, moved less than each of ``--moved``, and the
+straight line that bounds the undisturbed region (moved less than the largest of them) in the
+initial configuration (:func:`failure_line`: the wedge-shaped failure).
 
 Reads the HDF5 file only (h5py, NumPy): no solver code.
 """
@@ -57,6 +59,37 @@ def undisturbed_top(x0: np.ndarray, u: np.ndarray, dp: float, moves) -> dict:
     return out
 
 
+def failure_line(x0: np.ndarray, u: np.ndarray, dp: float, move: float = 0.005) -> dict:
+    """The edge of the undisturbed region in the initial configuration: for each initial row
+    (x0, u: (n, 2) initial positions and displacements of the moving particles), the first
+    particle from the wall that moved at least ``move``; a straight line x = a y + b fitted
+    through those edges. Returns the toe (b, at y = 0), the edge at the top row, the line's
+    angle from the floor [deg], its R^2 and the largest deviation of an edge from it [m]. A
+    wedge-shaped failure is a straight edge from the toe of the column to its top (R^2 near 1);
+    a row with no such particle counts its far end plus dp/2."""
+    x0 = np.asarray(x0, float)
+    un = np.linalg.norm(np.asarray(u, float), axis=1)
+    rows = np.floor(x0[:, 1] / dp).astype(int)      # cell-centred rows: (k + 1/2) dp
+    ys, xe = [], []
+    for r in np.unique(rows):
+        sel = rows == r
+        order = np.argsort(x0[sel, 0])
+        xs, us = x0[sel, 0][order], un[sel][order]
+        k = np.nonzero(us >= move)[0]
+        ys.append(x0[sel, 1].mean())
+        xe.append(xs[k[0]] if len(k) else xs[-1] + 0.5 * dp)
+    ys, xe = np.asarray(ys), np.asarray(xe)
+    if len(ys) < 3:
+        raise ValueError("failure_line needs at least three rows")
+    a, b = np.polyfit(ys, xe, 1)
+    pred = a * ys + b
+    ss = float(((xe - xe.mean()) ** 2).sum())
+    r2 = 1.0 - float(((xe - pred) ** 2).sum()) / ss if ss > 0 else 1.0
+    angle = float(np.degrees(np.arctan2(1.0, -a))) if a != 0 else 90.0
+    return dict(toe=float(b), top=float(a * ys.max() + b), angle_deg=angle, r2=r2,
+                max_dev=float(np.abs(xe - pred).max()))
+
+
 def read_run(path):
     """(x, displacement of the moving particles in the last frame, dp) from a granular_collapse
     run file."""
@@ -100,10 +133,20 @@ def main(argv=None) -> int:
             return 2
         e = deposit_edges(x, dp, ts)
         top = undisturbed_top(x - u, u, dp, ms)
+        try:
+            line = failure_line(x - u, u, dp, max(ms))
+        except ValueError as err:          # fewer than three rows: no line to fit
+            line = None
+            why = str(err)
         edges = ", ".join(f">= {t * 1e3:g} mm: {e[f'{t:g}']:.3f} m" for t in ts)
         tops = ", ".join(f"< {m * 1e3:g} mm: {top[f'{m:g}'] * 1e3:.1f} mm" for m in ms)
         print(f"{path}: dp {dp * 1e3:g} mm, front {e['front']:.4f} m; body edge where {edges}; "
-              f"top moved {tops} from the wall")
+              f"top moved {tops} from the wall; " + (
+                  f"undisturbed region (moved < {max(ms) * 1e3:g} mm) bounded by a line from "
+                  f"x = {line['toe']:.3f} m at the floor to {line['top']:.3f} m at the top row, "
+                  f"{line['angle_deg']:.1f} deg from the floor (R^2 {line['r2']:.4f}, largest "
+                  f"deviation {line['max_dev'] * 1e3:.1f} mm)" if line is not None
+                  else f"no failure line ({why})"))
     return 0
 
 

@@ -62,3 +62,20 @@ def test_given_a_run_file_then_it_prints_the_edges_and_a_bad_file_exits_2(tmp_pa
     assert "not a granular_collapse run file" in capsys.readouterr().err
     assert granular_deposit.main([str(run), "--thickness", "-1"]) == 2
     assert granular_deposit.main([str(run), "--moved", "nan"]) == 2
+
+
+def test_given_a_straight_failure_edge_then_the_line_is_found_with_its_toe_and_angle():
+    """A 0.2 m x 0.1 m column whose particles beyond the line x = 0.2 - 1.8 y (29.1 deg from the
+    floor) moved 50 mm and the rest not at all: the fitted edge runs from the toe at 0.2 m at
+    that angle, to the particle spacing it is sampled at, and the line is straight."""
+    x0 = np.array([(x, y) for x in np.arange(0.005, 0.2, DP) for y in np.arange(0.005, 0.1, DP)])
+    u = np.zeros_like(x0)
+    u[x0[:, 0] >= 0.2 - 1.8 * x0[:, 1], 0] = 0.05
+    line = granular_deposit.failure_line(x0, u, DP, 0.005)
+    print(line)
+    assert abs(line["toe"] - 0.2) <= DP
+    assert abs(line["angle_deg"] - np.degrees(np.arctan(1 / 1.8))) < 3.0
+    assert line["r2"] > 0.98 and line["max_dev"] <= DP
+    # nothing moved: every row's edge is its far end, a vertical line at the column's face
+    flat = granular_deposit.failure_line(x0, 0 * u, DP, 0.005)
+    assert flat["toe"] == pytest.approx(0.2) and flat["angle_deg"] == pytest.approx(90.0)

@@ -262,12 +262,14 @@ def test_given_the_granular_column_at_two_dp_then_the_deposit_agrees_and_nothing
         collapsed, collapsed_fine):
     """The issue's criteria at dp = 10 and 5 mm, with the default physical viscosity (nu =
     5e-4 m^2/s): at rest, no particle thrown out, the top at the wall still at
-    H0 and a flat-topped undisturbed core (the initial top moving less than 5 mm = 5 % of H0
+    H0; a wedge-shaped failure (the region that moved less than 5 mm bounded, in the initial
+    configuration, by a straight line from the column's toe: 28 deg from the floor at both dp);
+    a flat-topped undisturbed core (the initial top moving less than 5 mm = 5 % of H0
     from the wall over at least a coarse spacing, and no shorter at the finer dp, less the
     measure's resolution of one coarse spacing: with the numerical viscosity it shrank with
     each refinement, 30 -> 25 -> 17.5 mm); the run-out the same at both dp to 0.05 L0 (the
     numerical viscosity's runs: 0.71 and 0.95)."""
-    rn, flat = [], []
+    rn, flat, lines = [], [], []
     for cfg, res in (collapsed, collapsed_fine):
         me = res["measures"]
         assert res["at_rest"] and me["n_thrown"] == 0 and me["n_outside"] == 0
@@ -276,8 +278,14 @@ def test_given_the_granular_column_at_two_dp_then_the_deposit_agrees_and_nothing
         x, u = f["x"][~fixed], f["displacement"][~fixed]
         rn.append((me["runout"] - cfg.width) / cfg.width)
         flat.append(hc.granular_deposit.undisturbed_top(x - u, u, cfg.dp, [0.005])["0.005"])
+        lines.append(hc.granular_deposit.failure_line(x - u, u, cfg.dp, 0.005))
     print(f"(L_f - L0)/L0 {rn[0]:.3f} / {rn[1]:.3f}, "
-          f"top moved < 5 mm {flat[0] * 1000:.1f} / {flat[1] * 1000:.1f} mm")
+          f"top moved < 5 mm {flat[0] * 1000:.1f} / {flat[1] * 1000:.1f} mm, failure line {lines}")
+    # wedge-shaped: the undisturbed region is bounded by a straight line from the column's toe,
+    # at the same angle at both dp
+    for (cfg, _), line in zip((collapsed, collapsed_fine), lines):
+        assert line["r2"] > 0.98 and abs(line["toe"] - cfg.width) <= 2 * cfg.dp
+    assert abs(lines[0]["angle_deg"] - lines[1]["angle_deg"]) < 2.0
     assert abs(rn[1] - rn[0]) < 0.05
     dp0 = collapsed[0].dp
     assert flat[0] >= dp0 - 1e-9
