@@ -20,7 +20,9 @@ pass 1, per particle i (one sweep of its neighbours):
      dimensionless by h: a straight free edge gives |psi| h = 15/(14 pi) * 2 ~ 0.68 for the 2D
      cubic spline, an interior particle 0);
   3. grad v = (that sum) L_i^T, D = sym, W = skew; sigma += dt (W sigma - sigma W) [Jaumann],
-     then the material update (elastic or Mohr-Coulomb return) with deps = D dt; plane strain:
+     then the material update (elastic or Mohr-Coulomb return; [open_packing] cohesionless
+     grains spread apart at the apex stay stress-free until compacted back) with deps = D dt;
+     plane strain:
      eps_zz = 0, sigma_zz carried; boundary and free-surface particles stress-free, assigned
      explicitly; P_i = V_i sigma_i L_i kept for pass 2;
 pass 2:
@@ -119,7 +121,8 @@ class Solid2D:
         # open_packing (cohesionless plastic materials, compile-time): a particle the return
         # mapped to the stress-free apex while expanding past its elastic unloading is "open"
         # (its grains out of contact) by that excess volumetric strain; it stays stress-free,
-        # whatever it is strained, until compaction has taken the excess back (see _sweep)
+        # whatever it is strained, until compaction has taken the excess back (see
+        # _material_update)
         self.open_packing = bool(open_packing)
         if self.open_packing:
             from .errors import ConfigError
