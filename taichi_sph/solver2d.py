@@ -22,9 +22,8 @@ pass 1, per particle i (one sweep of its neighbours):
   3. grad v = (that sum) L_i^T, D = sym, W = skew; sigma += dt (W sigma - sigma W) [Jaumann],
      then the material update (elastic or Mohr-Coulomb return; [open_packing] cohesionless
      grains spread apart at the apex stay stress-free until compacted back) with deps = D dt;
-     plane strain:
-     eps_zz = 0, sigma_zz carried; boundary and free-surface particles stress-free, assigned
-     explicitly; P_i = V_i sigma_i L_i kept for pass 2;
+     plane strain: eps_zz = 0, sigma_zz carried; boundary and free-surface particles
+     stress-free, assigned explicitly; P_i = V_i sigma_i L_i kept for pass 2;
 pass 2:
   4. a_i = (div sigma)_i / rho_i + g - a_g(t) e_x - c v_i  [+ artificial viscosity]
      [+ artificial stress] [+ the compact-stencil dispersion correction and its grid-scale
