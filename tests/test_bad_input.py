@@ -159,6 +159,17 @@ def test_given_particles_outside_the_domain_or_overlapping_materials_then_they_a
         check_particles(x, [-dp, -dp], [1.0, 1.0], dp, material=mat)
 
 
+@pytest.mark.parametrize("args,needles", [
+    (("--viscosity", "0.1", "--viscosity-nu", "1e-3"), ("viscosity_nu", "viscosity_alpha", "not both")),
+    (("--viscosity-nu", "0"), ("viscosity_nu",)),
+    (("--cohesion", "5", "--open-packing"), ("open_packing", "cohesion=5.0")),
+], ids=["both-viscosities", "zero-nu", "open-with-cohesion"])
+def test_given_conflicting_granular_options_then_the_fields_are_named(tmp_path, args, needles):
+    out = tmp_path / "g"
+    failed_clearly(scene("granular_collapse", *args, "--out", out), *needles)
+    assert not (out / "granular_collapse.h5").exists()
+
+
 # ------------------------------------------------------------------------------ backend, output
 @pytest.mark.parametrize("args,needles", [
     (("--arch", "tpu"), ("arch", "'tpu'", "cpu, cuda")),
