@@ -249,9 +249,10 @@ def build(cfg: GranularCollapseConfig):
     material = MohrCoulomb(cfg.cohesion, cfg.phi, psi_deg=cfg.dilation,
                            decomposition="plane_strain")
     dt = stable_dt(cfg.dp, vp, cfg.cfl)
+    alpha = cfg.viscosity_alpha_used(vp, h)
     solver = Solid2D(ps, grid, ops, material, G=np.full(n, G), lam=np.full(n, lam),
                      lagrangian=True, jaumann=True, damping=cfg.damping, gravity=cfg.gravity,
-                     av_alpha=cfg.viscosity_alpha_used(vp, h), av_beta=cfg.viscosity_beta,
+                     av_alpha=alpha, av_beta=cfg.viscosity_beta,
                      av_receding=cfg.viscosity_receding_used,
                      art_stress=cfg.art_stress, capture=cfg.capture, capture_eps=cfg.capture_eps,
                      motion_acc=None, dp=cfg.dp, open_packing=cfg.open_packing)
@@ -260,7 +261,7 @@ def build(cfg: GranularCollapseConfig):
     m = dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, fixed=fixed, n_col=n_col, dt=dt,
              n=n, vp=vp, G=G, lam=lam, r0=cfg.dp, D=cfg.repulsion * cfg.gravity * cfg.height,
              mu=math.tan(math.radians(cfg.base_friction_used)),
-             alpha=cfg.viscosity_alpha_used(vp, h))
+             alpha=alpha)
     boundary_stress(m)
     m["n_rep"] = [0]
     nrm = np.zeros((n, 2))
