@@ -18,6 +18,8 @@ from .errors import ConfigError
 ARCHS = ("cpu", "cuda", "vulkan", "metal", "opengl", "gpu")
 PRECISIONS = ("f32", "f64")
 METHODS = ("sph", "cspm")
+#: how the motion enters a ground on a soil profile: the base's own, or a rock outcrop's
+INPUTS = ("within", "outcrop")
 
 
 def _real(name, value, what="a number") -> float:
@@ -243,6 +245,11 @@ class Ground2DConfig(_Config):
     only (None: 0.02 with the correction); dispersion_plastic: the correction's stiffness term
     on yielded particles too, ``on``, ``off`` or ``auto`` (on where kh > 2.6, where the yielded
     zone is unstable without it; off otherwise, since there it resists localisation).
+    profile: a soil-profile TOML (the soil column's format) for a horizontally layered ground:
+    its layers (top down) replace height, vs, density and nu, its ``[base]`` is rigid or
+    elastic; input: ``within`` (the motion is the base's own: a rigid base) or ``outcrop``
+    (the motion of a rock outcrop, entering through the Lysmer-Kuhlemeyer dashpots of the
+    profile's elastic base; see ``solid2d.Solid2D.assign_boundary_stress``).
     """
     method: str = "cspm"
     dp: float = 0.5
@@ -275,11 +282,20 @@ class Ground2DConfig(_Config):
     dispersion: str = "auto"
     hyper_alpha: float | None = None
     dispersion_plastic: str = "auto"
+    profile: str | None = None
+    input: str = "within"
 
     def __post_init__(self):
         _choice("method", self.method, METHODS)
         _positive("dp", self.dp)
         _in_range("kh", self.kh, 1.0, 4.0)
+        _optional_text("profile", self.profile)
+        _choice("input", self.input, INPUTS)
+        if self.input == "outcrop" and self.profile is None:
+            raise ConfigError("input = 'outcrop' needs a compliant base: give a profile whose "
+                              "[base] is type = 'elastic' (with vs and density); the ground "
+                              "without one stands on a rigid base, where the motion is the "
+                              "base's own (input = 'within')")
         _choice("boundary", self.boundary, ("mirror", "paper"))
         _choice("momentum", self.momentum, ("auto", "difference", "symmetric"))
         _choice("dispersion", self.dispersion, ("auto", "none", "compact"))
@@ -315,6 +331,8 @@ class Ground2DConfig(_Config):
         _choice("balance", self.balance, ("on", "off"))
         _choice("dispersion_plastic", self.dispersion_plastic, ("auto", "on", "off"))
         for name, length in (("width", self.width), ("height", self.height)):
+            if name == "height" and self.profile is not None:
+                continue                    # the profile's depth, checked when it is read
             _divides(name, length, self.dp)
 
 
@@ -458,8 +476,6 @@ class SlopeConfig(_Config):
 
 
 # ------------------------------------------------------------------- Case 2: the soil column
-
-INPUTS = ("within", "outcrop")
 
 
 @dataclasses.dataclass(frozen=True)

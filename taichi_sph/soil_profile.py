@@ -18,7 +18,8 @@ A profile lists its layers from the surface down, and the base beneath them::
     ...
 
     [base]                # optional; default: a rigid base
-    type = "rigid"        # or "elastic", which needs vs and density (damping optional)
+    type = "rigid"        # or "elastic", which needs vs and density (damping and poisson
+                          #   optional; poisson sets the 2D ground's normal dashpot)
 
 Depth is measured downwards from the surface (z = 0). Every key is checked: an unknown key,
 a missing or non-positive thickness, vs or density, a Poisson's ratio outside (0, 0.5), a
@@ -55,7 +56,7 @@ BASE_TYPES = ("rigid", "elastic")
 
 _TOP_KEYS = ("name", "layers", "base")
 _LAYER_KEYS = ("name", "thickness", "vs", "density", "poisson", "damping", "top", "bottom")
-_BASE_KEYS = ("type", "vs", "density", "damping")
+_BASE_KEYS = ("type", "vs", "density", "damping", "poisson")
 # depths closer than this (relative to the profile depth) are the same depth
 _DEPTH_RTOL = 1e-9
 
@@ -148,12 +149,14 @@ class Layer:
 @dataclass(frozen=True)
 class Base:
     """What lies under the last layer: ``"rigid"``, or ``"elastic"`` with vs (m/s),
-    density (kg/m³) and an optional damping ratio."""
+    density (kg/m³), an optional damping ratio and an optional Poisson's ratio (default
+    :data:`DEFAULT_POISSON`; only the 2D ground's normal dashpot, rho V_p, reads it)."""
 
     type: str
     vs: float | None = None
     density: float | None = None
     damping: float = 0.0
+    poisson: float = DEFAULT_POISSON
 
     def __post_init__(self):
         if self.type not in BASE_TYPES:
@@ -174,11 +177,21 @@ class Base:
                                                         lo_open=False, hi=1.0))
         if self.type == "rigid" and self.damping != 0.0:
             raise ConfigError("base.damping is only used with type = 'elastic'")
+        object.__setattr__(self, "poisson", _check_real(self.poisson, "base.poisson", lo=0.0,
+                                                        hi=0.5))
 
     @property
     def impedance(self) -> float | None:
         """ρ Vs of an elastic base, kg/(m² s); None for a rigid one."""
         return None if self.type == "rigid" else self.density * self.vs
+
+    @property
+    def vp(self) -> float | None:
+        """P-wave velocity of an elastic base, m/s; None for a rigid one."""
+        if self.type == "rigid":
+            return None
+        nu = self.poisson
+        return self.vs * math.sqrt(2.0 * (1.0 - nu) / (1.0 - 2.0 * nu))
 
 
 @dataclass(frozen=True)
@@ -274,7 +287,8 @@ class SoilProfile:
             layers.append(d)
         base = {"type": self.base.type}
         if self.base.type == "elastic":
-            base.update(vs=self.base.vs, density=self.base.density, damping=self.base.damping)
+            base.update(vs=self.base.vs, density=self.base.density, damping=self.base.damping,
+                        poisson=self.base.poisson)
         return {"name": self.name, "layers": layers, "base": base}
 
 
@@ -346,8 +360,11 @@ def _base_from_dict(d, src: str) -> Base:
             vals[key] = _check_real(d[key], where + key, lo=0.0)
         damping = _check_real(d.get("damping", 0.0), where + "damping", lo=0.0,
                               lo_open=False, hi=1.0)
-        return Base("elastic", vs=vals["vs"], density=vals["density"], damping=damping)
-    for key in ("vs", "density", "damping"):
+        poisson = _check_real(d.get("poisson", DEFAULT_POISSON), where + "poisson", lo=0.0,
+                              hi=0.5)
+        return Base("elastic", vs=vals["vs"], density=vals["density"], damping=damping,
+                    poisson=poisson)
+    for key in ("vs", "density", "damping", "poisson"):
         if key in d:
             raise ConfigError(f"{where}{key} is only used with type = 'elastic' (this base "
                               "is rigid)")

@@ -62,7 +62,8 @@ import taichi as ti
 
 from . import kernels
 from .neighbours import ERR_CANDIDATES, lattice_capacity
-from .particles import FLAG_BOUNDARY, FLAG_FIXED, FLAG_ROLLER_X, FLAG_ROLLER_Y, FLAG_STRESS_FREE
+from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_ROLLER_X, FLAG_ROLLER_Y,
+                        FLAG_STRESS_FREE)
 
 
 @ti.data_oriented
@@ -74,7 +75,8 @@ class Solid2D:
                  capture=False, capture_eps=0.5, motion_acc=None, motion_dt=0.01, dp=1.0,
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
                  ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True,
-                 pair_lists=True, uniform_constants=True, open_packing=False, softening=None):
+                 pair_lists=True, uniform_constants=True, open_packing=False, softening=None,
+                 base_dashpot=None):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -98,6 +100,14 @@ class Solid2D:
         self.momentum = momentum
         self.f_eq = ti.Vector.field(2, float, shape=ps.n)   # constant at-rest boundary tractions / m
         self.sigma0 = ti.Matrix.field(3, 3, float, shape=ps.n)  # initial stress (held components)
+        # compliant base (compile-time): (Z_s, Z_p) = rho_b (V_s,b, V_p,b) [Pa s/m] of the
+        # half-space under the particles flagged FLAG_DASHPOT (see assign_boundary_stress)
+        self.dashpot = base_dashpot is not None
+        self.Zs, self.Zp = (float(base_dashpot[0]), float(base_dashpot[1])) if self.dashpot \
+            else (0.0, 0.0)
+        if self.dashpot and not (self.Zs > 0.0 and self.Zp > 0.0):
+            from .errors import ConfigError
+            raise ConfigError(f"base_dashpot impedances must be > 0, got {base_dashpot!r}")
         self.art_stress = float(art_stress)
         if self.art_stress > 0.0 and not grid.kernel_values:
             from .errors import ConfigError
@@ -388,12 +398,37 @@ class Solid2D:
         # a scene's free surface (corners on a roller side included: its at-rest pressure is 0
         # at the surface); a captured boundary particle only where nothing is prescribed
         fl = self.ps.flags[i]
-        return (fl & FLAG_STRESS_FREE) != 0 or ((fl & FLAG_BOUNDARY) != 0 and
-                                                (fl & (FLAG_FIXED | FLAG_ROLLER_X | FLAG_ROLLER_Y)) == 0)
+        held = FLAG_FIXED | FLAG_ROLLER_X | FLAG_ROLLER_Y | FLAG_DASHPOT
+        return (fl & FLAG_STRESS_FREE) != 0 or ((fl & FLAG_BOUNDARY) != 0 and (fl & held) == 0)
 
     @ti.func
     def assign_boundary_stress(self, i):
-        """Stress-free boundary values assigned explicitly (the paper's treatment)."""
+        """Stress-free boundary values assigned explicitly (the paper's treatment); on a
+        compliant base, the half-space's traction (Lysmer-Kuhlemeyer dashpots).
+
+        The compliant base: the particles flagged FLAG_DASHPOT form the bottom row, which lies
+        on the interface with an elastic half-space (rho_b, V_s,b, V_p,b). The solver's frame
+        moves with the outcrop motion u_g(t) (the body force -a_g e_x, as for a rigid base), so
+        a particle's velocity v is relative to it. In the half-space the up-going wave is the
+        incident one, v_inc = v_g / 2 (a free outcrop doubles it), and whatever goes down
+        leaves; for vertically propagating waves the interface traction is then (the 1D
+        argument of Lysmer & Kuhlemeyer 1969 and Joyner & Chen 1975, per component, y up)
+
+            sigma_xy = sigma0_xy + rho_b V_s,b (v_abs,x - 2 v_inc) = sigma0_xy + Z_s v_x,
+            sigma_yy = sigma0_yy + Z_p v_y,
+
+        sigma0 the at-rest (geostatic) stress the half-space carries. In the outcrop's frame the
+        dashpots act on the particle's own velocity and the input enters as the body force
+        alone. sigma_xx and sigma_zz stay the material's (stresses along the interface). A
+        rigid base is FLAG_FIXED instead (v = 0: the motion is the base's own, "within")."""
+        if ti.static(self.dashpot):
+            if self.ps.flags[i] & FLAG_DASHPOT:
+                s = self.sigma[i]
+                v = self.ps.v[i]
+                s[0, 1] = self.sigma0[i][0, 1] + self.Zs * v[0]
+                s[1, 0] = s[0, 1]
+                s[1, 1] = self.sigma0[i][1, 1] + self.Zp * v[1]
+                self.sigma[i] = s
         if self.is_free(i):
             self.sigma[i] = ti.Matrix.zero(float, 3, 3)
 
@@ -787,6 +822,10 @@ class Solid2D:
                 on = 1.0
                 if ti.static(self.plastic and self.disp_gate):
                     on = 1.0 - ti.cast(self.yielded[i] != 0, float)
+                if ti.static(self.dashpot):
+                    if self.ps.flags[i] & FLAG_DASHPOT:
+                        corr_u -= (2.0 / self.dp) * ti.Vector([gui[0, 1], gui[1, 1]])
+                        corr_v -= (2.0 / self.dp) * ti.Vector([gvi[0, 1], gvi[1, 1]])
                 extra += on * self.disp_beta * self.G[i] / rhoi * corr_u
             if ti.static(self.hyper_alpha > 0.0):
                 extra += self.hyper_alpha * self.h * cpi * corr_v

@@ -30,6 +30,7 @@ ground is stable there with the correction, the Mohr-Coulomb one only with
 ``dispersion_plastic`` (see :func:`divergence_hint`).
 """
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -38,36 +39,112 @@ import numpy as np
 
 from .. import backend as _backend
 from ..config import Ground2DConfig, RunOptions
+from ..errors import ConfigError
 from ..runner import Progress, add_backend_args, check_finite, cli_main, contract_attrs
 from .common import every, load_motion, step_plan
 
 SCENE = "ground_2d"
 
 
-def lattice(cfg: Ground2DConfig):
+@dataclasses.dataclass(frozen=True)
+class Site:
+    """What the ground stands on and is made of: ``profile`` (a SoilProfile, None for the
+    uniform ground of the configuration), its ``height`` [m], and ``dashpot`` = (Z_s, Z_p)
+    [Pa s/m] of a compliant base with outcrop input (None: a rigid base)."""
+    height: float
+    profile: object = None
+    dashpot: tuple | None = None
+
+
+def load_site(cfg: Ground2DConfig) -> Site:
+    """Read and check the profile of a layered ground (or take the uniform one)."""
+    if cfg.profile is None:
+        return Site(cfg.height)
+    from ..soil_profile import load_profile
+    pr = load_profile(cfg.profile)
+    src = cfg.profile
+    for k, ly in enumerate(pr.layers, 1):
+        if ly.damping:
+            raise ConfigError(f"{src}: layers[{k}].damping = {ly.damping:g}: the 2D ground's "
+                              f"damping is the mass-proportional --damping [1/s]; set the "
+                              f"layer's damping ratio to 0")
+    H = pr.depth
+    n_int = H / cfg.dp
+    if abs(n_int - round(n_int)) > 1e-6 * max(1.0, n_int) or round(n_int) < 2:
+        raise ConfigError(f"dp = {cfg.dp:g} m must divide the profile's depth H = {H:g} m "
+                          f"({src}) into whole intervals (at least 2)")
+    base = pr.base
+    if cfg.input == "outcrop" and base.type != "elastic":
+        raise ConfigError(f"{src}: input = 'outcrop' needs an elastic base ([base] type = "
+                          f"'elastic' with vs and density); on a rigid base the motion is the "
+                          f"base's own: use input = 'within'")
+    if base.type == "elastic" and base.damping:
+        raise ConfigError(f"{src}: base.damping = {base.damping:g}: a damped half-space is not "
+                          f"modelled by the Lysmer-Kuhlemeyer dashpots; set it to 0")
+    dashpot = None
+    if cfg.input == "outcrop":
+        dashpot = (base.density * base.vs, base.density * base.vp)
+    return Site(H, pr, dashpot)
+
+
+def lattice(cfg: Ground2DConfig, height: float | None = None):
+    height = cfg.height if height is None else height
     nx = int(round(cfg.width / cfg.dp)) + 1
-    ny = int(round(cfg.height / cfg.dp)) + 1
+    ny = int(round(height / cfg.dp)) + 1
     X, Y = np.meshgrid(np.arange(nx) * cfg.dp, np.arange(ny) * cfg.dp, indexing="ij")
     return np.stack([X.ravel(), Y.ravel()], axis=1), nx, ny
 
 
-def build(cfg: Ground2DConfig, motion):
-    from ..materials import LinearElastic, MohrCoulomb, lame_from_vs
+def properties(cfg: Ground2DConfig, site: Site, y: np.ndarray) -> dict:
+    """Per particle (at heights ``y`` above the base, on the lattice rows): rho, G, nu, and the
+    vertical geostatic stress sigma_v [Pa]. A layered ground takes the soil column's rows
+    (an interface row: harmonic mean of G, mean of rho and nu) and integrates the overburden
+    layer by layer."""
+    depth = site.height - y
+    if site.profile is None:
+        from ..materials import lame_from_vs
+        n = len(y)
+        rho = np.full(n, cfg.density)
+        G = lame_from_vs(cfg.vs, cfg.density, cfg.nu)["G"]
+        return dict(rho=rho, G=np.full(n, G), nu=np.full(n, cfg.nu),
+                    sv=-rho * cfg.gravity * np.maximum(depth, 0.0))
+    from .soil_column_1d import column_lattice
+    pr = site.profile
+    rows = column_lattice(pr, cfg.dp)
+    j = np.clip(np.rint(y / cfg.dp).astype(int), 0, rows["n"] - 1)
+    nu_l = np.array([ly.poisson for ly in pr.layers])
+    nu_rows = nu_l[np.asarray(pr.layer_index_at(rows["depth"]))].copy()
+    tol = 1e-9 * pr.depth
+    for k, zi in enumerate(pr.bottoms[:-1]):
+        nu_rows[np.abs(rows["depth"] - zi) <= tol] = 0.5 * (nu_l[k] + nu_l[k + 1])
+    z = np.concatenate(([0.0], pr.bottoms))
+    over = np.concatenate(([0.0], np.cumsum([ly.density * ly.thickness for ly in pr.layers])))
+    sv = -cfg.gravity * np.interp(np.clip(depth, 0.0, pr.depth), z, over)
+    return dict(rho=rows["rho"][j], G=rows["G"][j], nu=nu_rows[j], sv=sv)
+
+
+def build(cfg: Ground2DConfig, motion, site: Site | None = None):
+    from ..materials import LinearElastic, MohrCoulomb
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
-    from ..particles import FLAG_FIXED, FLAG_ROLLER_Y, FLAG_STRESS_FREE, ParticleState
+    from ..particles import FLAG_DASHPOT, FLAG_FIXED, FLAG_ROLLER_Y, FLAG_STRESS_FREE, ParticleState
     from ..solid2d import Solid2D, dispersion_beta, geostatic_stress, stable_dt, wall_ghosts
 
-    x, nx, ny = lattice(cfg)
+    site = site or load_site(cfg)
+    height = site.height
+    x, nx, ny = lattice(cfg, height)
     n_real = len(x)
     eps = 1e-9
     flags = np.zeros(n_real, np.int32)
     bottom = x[:, 1] < eps
-    top = x[:, 1] > cfg.height - eps
+    top = x[:, 1] > height - eps
     side = (x[:, 0] < eps) | (x[:, 0] > cfg.width - eps)
     flags[top] |= FLAG_STRESS_FREE
     flags[side] |= FLAG_ROLLER_Y
-    flags[bottom] = FLAG_FIXED
+    if site.dashpot is None:
+        flags[bottom] = FLAG_FIXED
+    else:                           # the corners keep their roller (v_y = 0 at a mirror side)
+        flags[bottom] = FLAG_DASHPOT | (flags[bottom] & FLAG_ROLLER_Y)
     probe_b = int(np.argmin(np.abs(x[:, 0] - cfg.width / 2) + np.where(top, 0.0, 1e9)))
     ghosts = None
     if cfg.boundary == "mirror":      # images beyond both roller sides, after the real particles
@@ -75,42 +152,52 @@ def build(cfg: Ground2DConfig, motion):
         x = np.concatenate([x, xg])
         flags = np.concatenate([flags, flags[ghosts["src"]] & FLAG_STRESS_FREE])
     n = len(x)
+    pp = properties(cfg, site, x[:, 1])
+    G = pp["G"]
+    lam = 2.0 * G * pp["nu"] / (1.0 - 2.0 * pp["nu"])
+    vp = float(np.sqrt((lam + 2.0 * G) / pp["rho"]).max())
     ps = ParticleState(2, n, with_stress=False)
-    ps.from_numpy(x=x, mass=np.full(n, cfg.density * cfg.dp ** 2), rho=np.full(n, cfg.density),
-                  flags=flags)
+    ps.from_numpy(x=x, mass=pp["rho"] * cfg.dp ** 2, rho=pp["rho"], flags=flags)
     h = 0.5 * cfg.kh * cfg.dp
     pad = 2 * h + cfg.dp
-    grid = NeighbourGrid(2, n, [-pad, -pad], [cfg.width + pad, cfg.height + pad], h, dp=cfg.dp)
+    grid = NeighbourGrid(2, n, [-pad, -pad], [cfg.width + pad, height + pad], h, dp=cfg.dp)
     grid.build(ps.x)
     ops = Operators(ps, grid, cfg.method, weights=False)     # Solid2D builds its own A_i
-    el = lame_from_vs(cfg.vs, cfg.density, cfg.nu)
     if cfg.material == "elastic":
         mat = LinearElastic()
     else:
         mat = MohrCoulomb(cfg.cohesion, cfg.phi, decomposition="plane_strain")
-    dt_cfl = stable_dt(cfg.dp, el["vp"], cfg.cfl)
+    dt_cfl = stable_dt(cfg.dp, vp, cfg.cfl)
     dt, rec_every = step_plan(dt_cfl, motion.dt)
     t_end = cfg.t_end if cfg.t_end is not None else motion.duration
     n_steps = int(round(t_end / dt))
-    solver = Solid2D(ps, grid, ops, mat, G=np.full(n, el["G"]), lam=np.full(n, el["lam"]),
+    solver = Solid2D(ps, grid, ops, mat, G=G, lam=lam,
                      damping=cfg.damping, gravity=cfg.gravity, av_alpha=cfg.viscosity_alpha,
                      av_beta=cfg.viscosity_beta, motion_acc=motion.acc, motion_dt=motion.dt,
                      dp=cfg.dp, probes={"B": probe_b}, record_every=rec_every,
                      n_records=n_steps // rec_every + 1, ghosts=ghosts,
                      momentum=momentum_of(cfg), lap_alpha=laplacian_of(cfg),
                      dispersion_beta=dispersion_beta(cfg.kh) if dispersion_of(cfg) else 0.0,
-                     hyper_alpha=hyper_of(cfg), dispersion_gate=not dispersion_plastic_of(cfg))
+                     hyper_alpha=hyper_of(cfg), dispersion_gate=not dispersion_plastic_of(cfg),
+                     base_dashpot=site.dashpot)
     balance = None
     if cfg.geostatic:
-        solver.set_stress(geostatic_stress(cfg.height - x[:, 1], np.full(n, cfg.density),
-                                           np.full(n, cfg.nu), cfg.gravity))
+        if site.profile is None:
+            s0 = geostatic_stress(height - x[:, 1], np.full(n, cfg.density),
+                                  np.full(n, cfg.nu), cfg.gravity)
+        else:
+            k0 = pp["nu"] / (1.0 - pp["nu"])
+            s0 = np.zeros((n, 3, 3))
+            s0[:, 1, 1] = pp["sv"]
+            s0[:, 0, 0] = s0[:, 2, 2] = k0 * pp["sv"]
+        solver.set_stress(s0)
         if cfg.balance == "on":
             solver.equilibrate(-1.0)   # every particle (interior ones get ~0, see tests)
             balance = balance_forces(solver.f_eq.to_numpy()[:n_real], x[:n_real], cfg)
     solver.remember_x0()
     return dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x[:n_real], dt=dt, n_steps=n_steps,
-                rec_every=rec_every, probe_b=probe_b, t_end=t_end, n=n_real, vp=el["vp"],
-                balance=balance)
+                rec_every=rec_every, probe_b=probe_b, t_end=t_end, n=n_real, vp=vp,
+                balance=balance, site=site)
 
 
 def balance_forces(f_eq, x, cfg: Ground2DConfig) -> dict:
@@ -194,11 +281,12 @@ def laplacian_of(cfg: Ground2DConfig) -> float:
     return 0.01 if cfg.boundary == "mirror" else 0.0
 
 
-def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False, motion=None):
+def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False, motion=None,
+             site: Site | None = None):
     import taichi as ti
     motion = motion or load_motion(cfg.motion, cfg.motion_format, cfg.motion_units, cfg.motion_dt, cfg.pga)
     t0 = time.perf_counter()
-    m = build(cfg, motion)
+    m = build(cfg, motion, site)
     solver, dt, n_steps = m["solver"], m["dt"], m["n_steps"]
     fr_every = every(cfg.frame_dt, dt)
     frames = []
@@ -234,7 +322,37 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
                         x=m["x"][m["probe_b"]].tolist())}
     return dict(frames=frames, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall,
                 compile_s=compile_s, n_particles=m["n"], motion=motion, x0=m["x"],
-                balance=m["balance"])
+                balance=m["balance"], site=m["site"])
+
+
+def base_of(site: Site) -> str:
+    """``rigid`` or ``compliant`` (the dashpots of an elastic base under outcrop input)."""
+    return "rigid" if site.dashpot is None else "compliant"
+
+
+def exact_reference(cfg: Ground2DConfig, site: Site, motion, t_end: float) -> dict | None:
+    """The exact frequency-domain solution of the profile's 1D column under the same motion
+    (taichi_sph.reference.column_freq), for an elastic, undamped layered ground; else None.
+    A laterally uniform ground (mirror sides) shaken at its base is that column."""
+    if site.profile is None or cfg.material != "elastic" or cfg.damping != 0.0:
+        return None
+    from ..reference.column_freq import solve_column_freq
+    pr = site.profile
+    lay = pr.layers
+    outcrop = site.dashpot is not None
+    return solve_column_freq(
+        [ly.thickness for ly in lay], [ly.vs for ly in lay], [ly.density for ly in lay],
+        [0.0] * len(lay), motion.t, motion.acc, base="elastic" if outcrop else "rigid",
+        base_vs=pr.base.vs, base_density=pr.base.density,
+        input="outcrop" if outcrop else "within", t_end=t_end)
+
+
+def surface_eta(res: dict, exact: dict) -> float:
+    """eta (eq. 3.5) of Point B's absolute horizontal acceleration against the exact 1D
+    column's surface acceleration, over the run."""
+    from ..metrics import eta
+    p = res["probes"]["B"]
+    return eta(exact["t"], exact["surface_a_abs"], p["t"], p["a"][:, 0], t_end=res["n_steps"] * res["dt"])
 
 
 def writer_fields(cfg):
@@ -246,10 +364,11 @@ def writer_fields(cfg):
 
 def run(cfg: Ground2DConfig, opts: RunOptions) -> dict:
     from ..io import RunWriter
-    info = _backend.init(opts.arch, opts.threads, opts.precision)
+    site = load_site(cfg)                 # a bad profile fails before the backend starts
     motion = load_motion(cfg.motion, cfg.motion_format, cfg.motion_units, cfg.motion_dt, cfg.pga)
+    info = _backend.init(opts.arch, opts.threads, opts.precision)
     out = Path(opts.out)
-    n = len(lattice(cfg)[0])
+    n = len(lattice(cfg, site.height)[0])
     config_json = json.dumps({"scene": cfg.to_dict(), "run": opts.to_dict(),
                               "motion": motion.summary()}, default=str)
     attrs = contract_attrs(scene=SCENE, method=cfg.method, dp=cfg.dp, kh=cfg.kh, dim=2, backend=info,
@@ -260,11 +379,17 @@ def run(cfg: Ground2DConfig, opts: RunOptions) -> dict:
     if cfg.material == "mohr-coulomb":
         fields["plastic_strain"] = ((), np.float64)
     with RunWriter(out / f"{SCENE}.h5", SCENE, attrs, n, 2, frame_fields=fields) as w:
-        res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion)
+        res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion, site=site)
         p = res["probes"]["B"]
         w.write_probe("B", p["t"], p["v"], a=p["a"], x=p["x"])
         w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
-                    compile_time_s=res["compile_s"])
+                    compile_time_s=res["compile_s"], base=base_of(site), input=cfg.input,
+                    height=site.height)
+        exact = exact_reference(cfg, site, motion, res["n_steps"] * res["dt"])
+        if exact is not None:
+            res["exact"] = exact
+            res["eta_exact"] = surface_eta(res, exact)
+            w.set_attrs(eta_exact=res["eta_exact"])
         if res["balance"] is not None:
             w.set_attrs(**{f"balance_{k}": v for k, v in res["balance"].items()})
     res["path"] = out / f"{SCENE}.h5"
@@ -281,7 +406,8 @@ def plot(res, cfg, out: Path):
     fig, axs = plt.subplots(2, 1, figsize=(9, 7), dpi=110)
     axs[0].plot(p["t"], p["v"][:, 0], lw=0.8, label=f"{cfg.method.upper()} dp={cfg.dp:g} kh={cfg.kh:g}")
     axs[0].set_xlabel("t [s]")
-    axs[0].set_ylabel("v_x at B (relative to base) [m/s]")
+    frame = "outcrop" if cfg.input == "outcrop" else "base"
+    axs[0].set_ylabel(f"v_x at B (relative to the {frame}) [m/s]")
     axs[0].grid(alpha=0.3)
     axs[0].legend()
     t_last, snap = res["frames"][-1]
@@ -309,6 +435,16 @@ def parser():
     p.add_argument("--damping", type=float, default=d.damping, help="viscous damping c [1/s]")
     p.add_argument("--nu", type=float, default=d.nu)
     p.add_argument("--vs", type=float, default=d.vs)
+    p.add_argument("--density", type=float, default=d.density, help="density [kg/m^3]")
+    p.add_argument("--width", type=float, default=d.width, help="ground width [m]")
+    p.add_argument("--height", type=float, default=d.height,
+                   help="ground height [m] (a --profile gives its own depth)")
+    p.add_argument("--profile", default=None,
+                   help="soil-profile TOML (the soil column's format): a horizontally layered "
+                        "ground, its layers replacing --height, --vs, --density and --nu")
+    p.add_argument("--input", default=d.input,
+                   help="within (the motion is the base's own; rigid base) or outcrop (a rock "
+                        "outcrop's motion through the dashpots of the profile's elastic base)")
     p.add_argument("--motion", default=None, help="motion file (default: packaged Kobe NIS090)")
     p.add_argument("--motion-format", default="auto")
     p.add_argument("--motion-units", default=None)
@@ -355,6 +491,9 @@ def _main(argv=None):
         b = res["balance"]
         print(f"{SCENE}: balancing forces at the geostatic start: largest {b['max_g']:.3g} g "
               f"(surface row {b['surface_max_g']:.3g} g, interior {b['interior_max_g']:.3g} g)")
+    if "eta_exact" in res:
+        print(f"{SCENE}: Point B surface acceleration against the exact 1D column of the "
+              f"profile ({base_of(res['site'])} base): eta = {res['eta_exact']:.3g}")
     print(f"wrote {res['path']} and {res['png']}")
     return 0
 
