@@ -35,6 +35,9 @@ from .errors import ConfigError
 MATERIAL_MODELS = ("mohr-coulomb", "elastic")
 SOFTENING = ("none", "paper", "nonlocal")
 WINDOWS = ("arias", "whole")
+#: [base] types: the lowest row moves with the input, or Lysmer-Kuhlemeyer dashpots of an elastic
+#: half-space (vs, density, poisson) with outcrop input
+BASES = ("rigid", "compliant")
 TABLES = ("model", "material", "region", "base", "sides", "motion", "analysis", "output",
           "numerics")
 
@@ -115,6 +118,10 @@ class Model:
     regions: tuple
     probes: tuple = ()
     base: str = "rigid"
+    base_vs: float | None = None
+    base_density: float | None = None
+    base_poisson: float = 0.3
+    base_input: str = "within"
     sides: str = "roller"
     motion: str | None = None
     motion_format: str = "auto"
@@ -365,8 +372,32 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
 
     if "base" in data:
         t = _Table(src, "[base]", data["base"])
-        kw["base"] = t.get("type", str, "rigid", check=_one_of(("rigid",)))
-        t.done()
+        kind = t.get("type", str, "rigid", check=_one_of(BASES))
+        kw["base"] = kind
+        inp = t.get("input", str, "outcrop" if kind == "compliant" else "within",
+                    check=_one_of(("within", "outcrop")))
+        if kind == "rigid":
+            if inp == "outcrop":
+                raise t.err("input", "'outcrop' needs a compliant base (type = 'compliant' with "
+                                     "vs and density): on a rigid base the motion is the base's "
+                                     "own ('within')")
+            for key in ("vs", "density", "poisson"):
+                if key in data["base"]:
+                    raise t.err(key, "only with type = 'compliant' (a rigid base has no "
+                                     "properties)")
+            t.done()
+        else:
+            for key in ("vs", "density"):
+                v = t.get(key, float, check=_pos)
+                if v is None:
+                    raise t.err(key, "missing: a compliant base needs the half-space's vs [m/s] "
+                                     "and density [kg/m^3]")
+                kw[f"base_{key}"] = v
+            kw["base_poisson"] = t.get("poisson", float, 0.3,
+                                       check=lambda v: None if 0.0 < v < 0.5 else
+                                       f"must be in (0, 0.5), got {v:g}")
+            t.done()
+        kw["base_input"] = inp
     if "sides" in data:
         t = _Table(src, "[sides]", data["sides"])
         kw["sides"] = t.get("type", str, "roller", check=_one_of(("roller",)))

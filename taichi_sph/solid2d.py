@@ -360,6 +360,43 @@ class Solid2D:
         self.sigma.from_numpy(a)
         self.sigma0.from_numpy(a)
 
+    def release_base(self):
+        """Turn the fixed particles into the compliant base's dashpot particles (a solver built
+        with ``base_dashpot``), their at-rest traction sigma0 the stress they carry now: a
+        structure settled on a rigid base keeps its equilibrium, and from here the base
+        radiates and the input enters as outcrop motion."""
+        if not self.dashpot:
+            from .errors import ConfigError
+            raise ConfigError("release_base needs a solver built with base_dashpot=(Zs, Zp)")
+        self._release_base()
+        self.hold_base()
+
+    @ti.kernel
+    def _release_base(self):
+        for i in range(self.n_own):
+            fl = self.ps.flags[i]
+            if fl & FLAG_FIXED:
+                self.ps.flags[i] = (fl & ~FLAG_FIXED) | FLAG_DASHPOT
+                self.sigma0[i] = self.sigma[i]
+
+    def hold_base(self):
+        """With the symmetric form: the at-rest traction of each dashpot particle, the constant
+        force that holds it at rest under the current stress and gravity (the reaction a rigid
+        base gives it). The difference form carries it in sigma0 instead; nothing to do."""
+        if self.dashpot and self.momentum == "symmetric":
+            self._current_lists()
+            self._pass1(0.0, False, False, False)
+            if self.n_ghost:
+                self._ghost_stress()
+            self._hold_base()
+
+    @ti.kernel
+    def _hold_base(self):
+        for i in range(self.n_own):
+            if self.ps.flags[i] & FLAG_DASHPOT:
+                self.f_eq[i] = -(self.stress_force(i) / self.rho_of(i) +
+                                 ti.Vector([0.0, -self.gravity]))
+
     @ti.kernel
     def remember_x0(self):
         for i in range(self.n):
@@ -420,8 +457,18 @@ class Solid2D:
         sigma0 the at-rest (geostatic) stress the half-space carries. In the outcrop's frame the
         dashpots act on the particle's own velocity and the input enters as the body force
         alone. sigma_xx and sigma_zz stay the material's (stresses along the interface). A
-        rigid base is FLAG_FIXED instead (v = 0: the motion is the base's own, "within")."""
-        if ti.static(self.dashpot):
+        rigid base is FLAG_FIXED instead (v = 0: the motion is the base's own, "within").
+
+        That is the difference form (the paper's eq. 2.10 on sigma), where an assigned boundary
+        stress acts as a traction. The symmetric form conserves momentum pair by pair, so no
+        assigned stress can push on the body (its natural condition is traction-free, and the
+        dashpot stress would enter the particle's own acceleration with the wrong sign); there
+        the half-space acts as an external force on each dashpot particle, the traction times
+        its share dp of the interface, t = -(Z_s v_x, Z_p v_y) + t0, integrated implicitly
+        (v = (v + dt a) / (1 + dt Z / (rho dp)), stable at any impedance), with the at-rest
+        part t0 the reaction the particle needs (``f_eq``, set by :meth:`release_base` or
+        :meth:`equilibrate`)."""
+        if ti.static(self.dashpot and self.momentum == "difference"):
             if self.ps.flags[i] & FLAG_DASHPOT:
                 s = self.sigma[i]
                 v = self.ps.v[i]
@@ -840,6 +887,11 @@ class Solid2D:
         for i in range(self.n_own):
             fl = self.ps.flags[i]
             v = self.ps.v[i] + dt * self.acc[i]
+            if ti.static(self.dashpot and self.momentum == "symmetric"):
+                if fl & FLAG_DASHPOT:
+                    k = dt / (self.rho_of(i) * self.dp)
+                    v = ti.Vector([v[0] / (1.0 + k * self.Zs), v[1] / (1.0 + k * self.Zp)])
+                    self.acc[i] = (v - self.ps.v[i]) / dt
             if fl & FLAG_FIXED:
                 v = ti.Vector.zero(float, 2)
             if fl & FLAG_ROLLER_X:

@@ -98,11 +98,13 @@ class _BodyMonitor:
 
 
 def _model_case(model, cfg, over, materials):
-    """(cfg, structure) of a model file's run with its materials mapped by ``materials``."""
+    """(cfg, structure) of a model file's run with its materials mapped by ``materials``. A
+    compliant base stays rigid here: the analyses are static (gravity, a constant horizontal
+    body force), which the base's dashpots would not resist."""
     from .scenes import model_2d
     m = model.with_materials(materials)
     c = dataclasses.replace(cfg, **over)
-    return c, model_2d.structure(m, c)
+    return c, dataclasses.replace(model_2d.structure(m, c), dashpot=None)
 
 
 def run_reduced(cfg, opts, F: float, t_end: float, model=None):

@@ -100,6 +100,18 @@ BAD = [
     ("vertex not a pair", "[[0.0, 0.0], [20.0, 0.0]", "[[0.0, 0.0, 1.0], [20.0, 0.0]",
      r"region 'base'.polygon: vertex 0 must be \[x, y\]"),
     ("unknown side", "[output]", "[sides]\ntype = \"periodic\"\n\n[output]", r"\[sides\].type: must be one of 'roller'"),
+    ("outcrop on a rigid base", "[output]", "[base]\ntype = \"rigid\"\ninput = \"outcrop\"\n\n[output]",
+     r"\[base\].input: 'outcrop' needs a compliant base"),
+    ("compliant without vs", "[output]", "[base]\ntype = \"compliant\"\ndensity = 2300.0\n\n[output]",
+     r"\[base\].vs: missing: a compliant base needs"),
+    ("compliant vs <= 0", "[output]", "[base]\ntype = \"compliant\"\nvs = 0.0\ndensity = 2300.0\n\n[output]",
+     r"\[base\].vs: must be > 0"),
+    ("compliant density <= 0", "[output]",
+     "[base]\ntype = \"compliant\"\nvs = 760.0\ndensity = -1.0\n\n[output]", r"\[base\].density: must be > 0"),
+    ("rigid with vs", "[output]", "[base]\ntype = \"rigid\"\nvs = 760.0\n\n[output]",
+     r"\[base\].vs: only with type = 'compliant'"),
+    ("unknown base", "[output]", "[base]\ntype = \"elastic\"\n\n[output]",
+     r"\[base\].type: must be one of 'rigid', 'compliant'"),
 ]
 
 
@@ -325,3 +337,67 @@ def test_given_a_shipped_example_then_it_runs_to_hdf5_xdmf_mp4_and_summary(tmp_p
     assert set(sm["probes"]) == {p.name for p in m.probes}
     assert "newmark_error" not in sm and 0 < sm["ky_g"] < 1
     assert all(np.isfinite(p["displacement_m"]) for p in sm["probes"].values())
+
+
+COMPLIANT = GOOD.replace("[output]", '[base]\ntype = "compliant"\nvs = 760.0\ndensity = 2300.0\n'
+                                      'poisson = 0.25\n\n[output]')
+
+
+def test_given_a_compliant_base_then_the_model_reads_its_half_space_and_the_dashpots_follow(tmp_path):
+    from taichi_sph.scenes import model_2d
+    m = mdl.load(_write(tmp_path, COMPLIANT))
+    assert (m.base, m.base_vs, m.base_density, m.base_poisson, m.base_input) == \
+        ("compliant", 760.0, 2300.0, 0.25, "outcrop")
+    zs, zp = model_2d.dashpot_of(m)
+    assert zs == pytest.approx(2300.0 * 760.0)
+    assert zp == pytest.approx(2300.0 * 760.0 * np.sqrt(3.0))        # nu = 1/4: Vp = sqrt(3) Vs
+    within = mdl.load(_write(tmp_path, COMPLIANT.replace("poisson = 0.25", 'input = "within"')))
+    assert model_2d.dashpot_of(within) is None                     # the base's own motion: rigid
+    assert model_2d.dashpot_of(mdl.load(_write(tmp_path, GOOD))) is None
+
+
+def test_given_a_compliant_base_then_the_structure_settles_on_it_rigid_and_then_it_radiates(ti64):
+    """The bottom row is fixed while the block settles, then turns into the dashpot row when
+    the shaking starts; the block stays at rest across the switch (the rows' reaction is kept)
+    and, shaken, the base row moves (a rigid one would not)."""
+    import tempfile
+    from taichi_sph.motion import GroundMotion
+    from taichi_sph.particles import FLAG_DASHPOT, FLAG_FIXED
+    from taichi_sph.scenes import model_2d
+    from taichi_sph.scenes import slope_collapse as sc
+    with tempfile.TemporaryDirectory() as d:
+        m = mdl.load(_write(Path(d), COMPLIANT))
+    cfg, _ = _short(m, render=False)
+    st = model_2d.structure(m, cfg)
+    t = np.arange(0, 1.0, 0.01)
+    quiet = GroundMotion(np.zeros_like(t), 0.01)
+    b = sc.build(cfg, quiet, structure=st)
+    s, dt = b["solver"], b["dt"]
+    bottom = (s.ps.flags.to_numpy() & FLAG_FIXED) != 0
+    assert bottom.sum() == 21
+    s.begin_stage(-1.0, cfg.settle_damping, recording=False)
+    for _ in range(int(1.0 / dt)):
+        s.step(dt)
+    v_settled = np.abs(s.ps.v.to_numpy()).max()
+    s.begin_stage(0.0, 0.0, recording=True, origin=True)
+    s.release_base()
+    fl = s.ps.flags.to_numpy()
+    assert ((fl[bottom] & FLAG_DASHPOT) != 0).all() and not (fl & FLAG_FIXED).any()
+    for _ in range(int(0.5 / dt)):
+        s.step(dt)
+    assert np.abs(s.ps.v.to_numpy()).max() <= max(2 * v_settled, 1e-6)
+    # now a pulse: the base row moves relative to the outcrop (a rigid one: exactly 0; here
+    # 1.3e-4 m/s against the pulse's 0.03 m/s, the rock being stiffer than the block)
+    pulse = np.sin(2 * np.pi * 5 * t) * (t < 0.2)
+    b2 = sc.build(cfg, GroundMotion(pulse, 0.01), structure=st)
+    s2 = b2["solver"]
+    s2.begin_stage(-0.5, cfg.settle_damping, recording=False)
+    for _ in range(int(0.5 / dt)):
+        s2.step(dt)
+    s2.begin_stage(0.0, 0.0, recording=True, origin=True)
+    s2.release_base()
+    for _ in range(int(0.3 / dt)):
+        s2.step(dt)
+    v = s2.ps.v.to_numpy()
+    assert np.abs(v[bottom, 0]).max() > 1e-5
+    assert np.isfinite(v).all()

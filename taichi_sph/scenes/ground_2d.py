@@ -191,6 +191,7 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
             s0[:, 1, 1] = pp["sv"]
             s0[:, 0, 0] = s0[:, 2, 2] = k0 * pp["sv"]
         solver.set_stress(s0)
+        solver.hold_base()             # the symmetric form's at-rest base traction (dashpots)
         if cfg.balance == "on":
             solver.equilibrate(-1.0)   # every particle (interior ones get ~0, see tests)
             balance = balance_forces(solver.f_eq.to_numpy()[:n_real], x[:n_real], cfg)

@@ -65,7 +65,18 @@ def structure(model: mdl.Model, cfg):
                      depth=mdl.overburden_depth(model, x, rho, polys),
                      vp=max(m["vp"] for m in el), probes=probes, lo=[x0 - pad, y0 - pad],
                      hi=[x1 + pad, y1 + 0.5 * (y1 - y0) + pad],
-                     law=lambda grid: law(model, cfg, grid), region=region)
+                     law=lambda grid: law(model, cfg, grid), region=region,
+                     dashpot=dashpot_of(model))
+
+
+def dashpot_of(model: mdl.Model):
+    """(rho_b V_s,b, rho_b V_p,b) [Pa s/m] of a compliant base under outcrop input, else None
+    (a rigid base; a compliant one under within input is the same: the motion is the base's)."""
+    if model.base != "compliant" or model.base_input != "outcrop":
+        return None
+    nu = model.base_poisson
+    vp = model.base_vs * math.sqrt(2.0 * (1.0 - nu) / (1.0 - 2.0 * nu))
+    return (model.base_density * model.base_vs, model.base_density * vp)
 
 
 def law(model: mdl.Model, cfg, grid):
@@ -237,7 +248,8 @@ def check(model: mdl.Model, png: Path, dp: float | None = None) -> Path:
     from ..particles import FLAG_FIXED, FLAG_ROLLER_X
     fixed = (st.flags & FLAG_FIXED) != 0
     roller = ((st.flags & FLAG_ROLLER_X) != 0) & ~fixed
-    ax.plot(st.x[fixed, 0], st.x[fixed, 1], "s", ms=2, color="k", label="rigid base")
+    ax.plot(st.x[fixed, 0], st.x[fixed, 1], "s", ms=2, color="k",
+            label="rigid base" if st.dashpot is None else "compliant base (dashpots)")
     ax.plot(st.x[roller, 0], st.x[roller, 1], "|", ms=4, color="C3", label="rollers")
     for name, i in st.probes.items():
         ax.plot(st.x[i, 0], st.x[i, 1], "*", ms=10, color="gold", mec="k")

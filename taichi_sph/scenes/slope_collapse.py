@@ -79,6 +79,9 @@ class Structure:
     hi: list
     law: object
     region: np.ndarray | None = None
+    #: (Z_s, Z_p) [Pa s/m] of a compliant base under outcrop input: the fixed bottom row
+    #: settles as a rigid base and becomes the dashpot row when the shaking starts
+    dashpot: tuple | None = None
 
 
 def slope_structure(cfg: SlopeConfig) -> Structure:
@@ -139,12 +142,13 @@ def build(cfg: SlopeConfig, motion, uniform_constants: bool = True, structure=No
                      dp=cfg.dp, probes=st.probes, record_every=rec_every, n_records=n_rec,
                      sort_every=cfg.sort_every, skin=cfg.skin,
                      pair_lists=cfg.pair_lists or cfg.art_stress > 0 or cfg.rebuild_every > 1,
-                     uniform_constants=uniform_constants)
+                     uniform_constants=uniform_constants, base_dashpot=st.dashpot)
     solver.rebuild_every = cfg.rebuild_every
     solver.set_stress(geostatic_stress(st.depth, st.rho, st.nu, cfg.gravity))
     solver.remember_x0()
     return dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, mat=mat, dt=dt, rec_every=rec_every,
-                crest=crest, shake=shake, n=n, n_rec=n_rec, vp=vp, probes=st.probes)
+                crest=crest, shake=shake, n=n, n_rec=n_rec, vp=vp, probes=st.probes,
+                dashpot=st.dashpot)
 
 
 def slope_material(cfg: SlopeConfig, grid):
@@ -247,6 +251,8 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
     def begin_shaking():
         # displacements and probe records count from the settled state
         s.begin_stage(0.0, cfg.damping, recording=True, origin=True)
+        if m["dashpot"] is not None:
+            s.release_base()
         emit(0, True)
 
     def advance(g):

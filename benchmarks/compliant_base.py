@@ -1,0 +1,301 @@
+#!/usr/bin/env python
+"""The 2D ground on a compliant base: the reflection of a vertically incident S pulse, the
+layered ground against the exact 1D column, and long-run stability.
+
+Parts (``--part``, comma-separated):
+
+- ``reflection``: a uniform 30 m layer (Vs 100 m/s, rho 1900 kg/m3, nu 0.4) on a half-space of
+  the same material (no impedance contrast), outcrop input a Ricker pulse in acceleration
+  (5 Hz, 1 m/s2 peak; wavelength 20 m). The surface's absolute velocity shows the pulse once
+  at t0 + H/Vs; what the base reflects comes back at t0 + 3 H/Vs. R = peak of the second
+  arrival / peak of the first (a rigid base gives R = 1). CSPM at kh 2.0 / 2.5 / 2.9 and SPH at
+  kh 2.5, dp 1 / 0.5 / 0.25 m.
+- ``eta``: ``models/profiles/two_layers_on_rock.toml`` (the paper's two layers on rock, Vs 760
+  m/s), elastic, undamped, the packaged Kobe record (outcrop input), 2D CSPM against the exact
+  frequency-domain solution of the same column (taichi_sph.reference.column_freq): eta of Point
+  B's absolute surface acceleration over the whole record, at dp 1 and 0.5 m; beside it the
+  same layers on a rigid base (within input) against the rigid column, and against the
+  compliant column (what the base changes).
+- ``stability``: CSPM at kh 2.0 / 2.5 / 2.9, dp 1 m, compliant base, the whole record and 20 s
+  after: the largest speed in the last 5 s against the largest of the run.
+- ``slope``: the main job's slope (``models/slope_collapse.toml``) on its rigid base and on
+  rock (Vs 760 m/s, rho 2300 kg/m3, nu 0.3) as a compliant base with the record as outcrop
+  motion, rollers at the sides both times: the crest displacement at dp 1 and 0.5 m.
+
+    python benchmarks/compliant_base.py [--part reflection,eta,stability] [--dp 1,0.5,0.25]
+        [--threads 2]
+
+Writes ``OUT/compliant_base/{reflection,eta,stability}.csv`` and ``reflection.png``,
+``eta.png``.
+"""
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+PROFILE = ROOT / "models" / "profiles" / "two_layers_on_rock.toml"
+
+#: the pulse test's layer and half-space (no impedance contrast), pulse and times
+PULSE = dict(H=30.0, vs=100.0, density=1900.0, nu=0.4, f0=5.0, t0=0.3, amp=1.0, width=10.0)
+
+
+def pulse_profile(path: Path, base: str = "elastic") -> Path:
+    P = PULSE
+    text = (f'name = "uniform layer on a matched half-space"\n[[layers]]\nthickness = {P["H"]}\n'
+            f'vs = {P["vs"]}\ndensity = {P["density"]}\npoisson = {P["nu"]}\n[base]\n'
+            f'type = "{base}"\n')
+    if base == "elastic":
+        text += f'vs = {P["vs"]}\ndensity = {P["density"]}\npoisson = {P["nu"]}\n'
+    path.write_text(text)
+    return path
+
+
+def ricker_motion(dt: float = 0.001, t_end: float = 1.6):
+    """A Ricker pulse in acceleration [m/s2] as a GroundMotion, and its velocity (trapezoid)."""
+    from taichi_sph.motion import GroundMotion
+    P = PULSE
+    t = np.arange(0.0, t_end, dt)
+    u = np.pi * P["f0"] * (t - P["t0"])
+    acc = P["amp"] * (1.0 - 2.0 * u * u) * np.exp(-u * u)
+    vel = np.concatenate(([0.0], np.cumsum(0.5 * dt * (acc[1:] + acc[:-1]))))
+    return GroundMotion(acc, dt, name="ricker"), t, vel
+
+
+def pulse_reflection(dp: float, kh: float, method: str = "cspm", work: Path | None = None,
+                     base: str = "elastic", momentum: str = "auto") -> dict:
+    """One run of the pulse test (backend already initialised): R and the surface history."""
+    import tempfile
+    from taichi_sph.config import Ground2DConfig
+    from taichi_sph.scenes import ground_2d as g
+    P = PULSE
+    T = P["H"] / P["vs"]
+    mo, tm, vm = ricker_motion(t_end=P["t0"] + 3 * T + 0.4)
+    with tempfile.TemporaryDirectory(dir=work) as tmp:
+        prof = pulse_profile(Path(tmp) / "pulse.toml", base)
+        cfg = Ground2DConfig(dp=dp, kh=kh, method=method, material="elastic", damping=0.0,
+                             width=P["width"], profile=str(prof),
+                             input="outcrop" if base == "elastic" else "within",
+                             t_end=mo.duration, frame_dt=mo.duration, momentum=momentum)
+        m = g.build(cfg, mo)
+    s, dt = m["solver"], m["dt"]
+    t1 = time.perf_counter()
+    for _ in range(m["n_steps"]):
+        s.step(dt)
+    wall = time.perf_counter() - t1
+    nrec = m["n_steps"] // m["rec_every"] + 1
+    tp = np.arange(nrec) * dt * m["rec_every"]
+    v_abs = s.rec_v.to_numpy()[:nrec, 0, 0].astype(float) + np.interp(tp, tm, vm)
+    half = 0.25
+    first = np.abs(tp - (P["t0"] + T)) < half
+    echo = np.abs(tp - (P["t0"] + 3 * T)) < half
+    a1, a2 = float(np.abs(v_abs[first]).max()), float(np.abs(v_abs[echo]).max())
+    form = g.momentum_of(cfg)
+    return dict(dp=dp, kh=kh, method=method, form=form, R=a2 / a1, first=a1, echo=a2,
+                incident_x2=float(np.abs(vm).max()), n=m["n"], steps=m["n_steps"], wall_s=wall,
+                t=tp, v_abs=v_abs)
+
+
+def run_ground(profile: Path, dp: float, kh: float, inp: str, t_end=None, work=None) -> dict:
+    from taichi_sph.config import Ground2DConfig, RunOptions
+    from taichi_sph.scenes import ground_2d as g
+    cfg = Ground2DConfig(dp=dp, kh=kh, material="elastic", damping=0.0, profile=str(profile),
+                         input=inp, t_end=t_end, frame_dt=5.0)
+    site = g.load_site(cfg)
+    motion = g.load_motion(None, "auto", None, None, None)
+    res = g.simulate(cfg, RunOptions(progress=False), motion=motion, site=site)
+    return dict(cfg=cfg, site=site, motion=motion, res=res)
+
+
+def rigid_twin(work: Path) -> Path:
+    """The same layers as PROFILE on a rigid base."""
+    import tomllib
+    d = tomllib.loads(PROFILE.read_text())
+    lines = [f'name = "{d["name"]}, rigid base"']
+    for ly in d["layers"]:
+        lines.append("[[layers]]")
+        lines += [f"{k} = {v!r}" if isinstance(v, str) else f"{k} = {v}" for k, v in ly.items()]
+    lines += ["[base]", 'type = "rigid"']
+    path = work / "two_layers_rigid.toml"
+    path.write_text("\n".join(lines).replace("'", '"') + "\n")
+    return path
+
+
+def write_csv(path: Path, rows: list, keys: list):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        for r in rows:
+            w.writerow([f"{r[k]:.6g}" if isinstance(r[k], float) else r[k] for k in keys])
+    print(f"wrote {path}")
+
+
+def part_reflection(out: Path, dps):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = []
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=110)
+    for dp in dps:
+        for method, kh, form in (("cspm", 2.0, "auto"), ("cspm", 2.5, "auto"),
+                                 ("cspm", 2.9, "auto"), ("sph", 2.5, "auto"),
+                                 ("cspm", 2.5, "symmetric"), ("sph", 2.5, "symmetric")):
+            r = pulse_reflection(dp, kh, method, work=out, momentum=form)
+            rows.append(r)
+            print(f"reflection dp {dp:g} kh {kh:g} {method} {r['form']}: R = {r['R']:.4f} (first "
+                  f"{r['first']:.4g} m/s, 2 v_inc {r['incident_x2']:.4g} m/s), {r['n']} "
+                  f"particles, {r['wall_s']:.1f} s", flush=True)
+            if method == "cspm" and kh == 2.5 and form == "auto":
+                ax.plot(r["t"], r["v_abs"], lw=0.9, label=f"compliant, dp {dp:g} m (R {r['R']:.3f})")
+    rig = pulse_reflection(dps[0], 2.5, "cspm", work=out, base="rigid")
+    ax.plot(rig["t"], rig["v_abs"], lw=0.8, ls="--", color="0.5", label=f"rigid base, dp {dps[0]:g} m")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("surface v_x, absolute [m/s]")
+    ax.set_title("S pulse through a 30 m layer on a matched half-space (CSPM, kh 2.5)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "reflection.png")
+    plt.close(fig)
+    write_csv(out / "reflection.csv", rows,
+              ["dp", "kh", "method", "form", "R", "first", "echo", "incident_x2", "n", "steps", "wall_s"])
+
+
+def part_eta(out: Path, dps):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from taichi_sph.scenes import ground_2d as g
+    rows = []
+    rigid = rigid_twin(out)
+    fig, ax = plt.subplots(figsize=(9, 4), dpi=110)
+    for dp in dps:
+        for prof, inp in ((PROFILE, "outcrop"), (rigid, "within")):
+            t1 = time.perf_counter()
+            r = run_ground(prof, dp, 2.5, inp)
+            wall = time.perf_counter() - t1
+            res, T = r["res"], r["res"]["n_steps"] * r["res"]["dt"]
+            ex = g.exact_reference(r["cfg"], r["site"], r["motion"], T)
+            row = dict(dp=dp, base=g.base_of(r["site"]), input=inp, t_end=T,
+                       eta=g.surface_eta(res, ex), n=res["n_particles"], wall_s=wall)
+            if inp == "within":      # the rigid-base run against the compliant column
+                rc = run_ground_exact_compliant(r, T)
+                row["eta_vs_compliant_column"] = g.surface_eta(res, rc)
+            else:
+                row["eta_vs_compliant_column"] = row["eta"]
+                if dp == dps[-1]:
+                    p = res["probes"]["B"]
+                    ax.plot(ex["t"], ex["surface_a_abs"], lw=1.2, color="k", label="exact 1D column")
+                    ax.plot(p["t"], p["a"][:, 0], lw=0.7, label=f"2D CSPM dp {dp:g} m, compliant")
+            rows.append(row)
+            print(f"eta dp {dp:g} {row['base']} ({inp}): eta {row['eta']:.3g}, against the "
+                  f"compliant column {row['eta_vs_compliant_column']:.3g}; {row['n']} particles, "
+                  f"{wall:.0f} s", flush=True)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("Point B a_x, absolute [m/s2]")
+    ax.set_xlim(0, 20)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "eta.png")
+    plt.close(fig)
+    write_csv(out / "eta.csv", rows, ["dp", "base", "input", "t_end", "eta",
+                                      "eta_vs_compliant_column", "n", "wall_s"])
+
+
+def run_ground_exact_compliant(r, T):
+    from taichi_sph.reference.column_freq import solve_column_freq
+    from taichi_sph.soil_profile import load_profile
+    pr = load_profile(PROFILE)
+    lay, mo = pr.layers, r["motion"]
+    return solve_column_freq([ly.thickness for ly in lay], [ly.vs for ly in lay],
+                             [ly.density for ly in lay], [0.0] * len(lay), mo.t, mo.acc,
+                             base="elastic", base_vs=pr.base.vs, base_density=pr.base.density,
+                             input="outcrop", t_end=T)
+
+
+def part_stability(out: Path, dp: float):
+    rows = []
+    from taichi_sph.motion import default_motion
+    T = default_motion().duration + 20.0
+    for kh in (2.0, 2.5, 2.9):
+        t1 = time.perf_counter()
+        r = run_ground(PROFILE, dp, kh, "outcrop", t_end=T)
+        res = r["res"]
+        p = res["probes"]["B"]
+        late = p["t"] > p["t"][-1] - 5.0
+        vmax = float(np.abs(p["v"][:, 0]).max())
+        vlate = float(np.abs(p["v"][late, 0]).max())
+        finite = all(np.isfinite(fr[1]["v"]).all() for fr in res["frames"])
+        rows.append(dict(dp=dp, kh=kh, t_end=T, v_max=vmax, v_last5s=vlate,
+                         ratio=vlate / vmax, finite=finite, wall_s=time.perf_counter() - t1))
+        print(f"stability dp {dp:g} kh {kh:g}: |v_B| max {vmax:.3g} m/s, last 5 s "
+              f"{vlate:.3g} m/s (ratio {vlate / vmax:.3g}), finite {finite}", flush=True)
+    write_csv(out / "stability.csv", rows, ["dp", "kh", "t_end", "v_max", "v_last5s", "ratio",
+                                            "finite", "wall_s"])
+
+
+def part_slope(out: Path, dps):
+    """The main job's slope as a model file on its rigid base and on rock (Vs 760 m/s, rho 2300
+    kg/m3, nu 0.3: a compliant base, the record as outcrop motion), rollers at the sides."""
+    import dataclasses
+    import json
+    from taichi_sph import model as mdl
+    from taichi_sph.config import RunOptions
+    from taichi_sph.scenes import model_2d
+    base = mdl.load(ROOT / "models" / "slope_collapse.toml")
+    rows = []
+    for dp in dps:
+        for kind in ("rigid", "compliant"):
+            over = dict(dp=dp, name=f"slope_{kind}_dp{dp:g}")
+            if kind == "compliant":
+                over.update(base="compliant", base_vs=760.0, base_density=2300.0,
+                            base_poisson=0.3, base_input="outcrop")
+            m = dataclasses.replace(base, **over)
+            where = out / "slope" / m.name
+            t1 = time.perf_counter()
+            model_2d.run(m, RunOptions(out=str(where), progress=False), render=False)
+            summ = json.loads((where / "summary.json").read_text())
+            c = summ["probes"]["crest"]
+            rows.append(dict(dp=dp, base=kind, crest_m=c["displacement_m"], crest_dx_m=c["dx_m"],
+                             max_m=summ["max_displacement_m"], n=summ["n_particles"],
+                             simulation_s=summ["simulation_s"], wall_s=time.perf_counter() - t1))
+            print(f"slope dp {dp:g} {kind}: crest |u| {c['displacement_m']:.3f} m, largest "
+                  f"{summ['max_displacement_m']:.3f} m, {summ['simulation_s']:.0f} s", flush=True)
+    write_csv(out / "slope.csv", rows, ["dp", "base", "crest_m", "crest_dx_m", "max_m", "n",
+                                        "simulation_s", "wall_s"])
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--part", default="reflection,eta,stability")
+    p.add_argument("--dp", default=None, help="spacings (default: 1,0.5,0.25 for reflection, "
+                                              "1,0.5 for eta)")
+    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "out"))
+    a = p.parse_args(argv)
+    from taichi_sph import backend
+    backend.init("cpu", a.threads, "f64")
+    out = Path(a.out) / "compliant_base"
+    out.mkdir(parents=True, exist_ok=True)
+    parts = a.part.split(",")
+    given = [float(d) for d in a.dp.split(",")] if a.dp else None
+    if "reflection" in parts:
+        part_reflection(out, given or [1.0, 0.5, 0.25])
+    if "eta" in parts:
+        part_eta(out, given or [1.0, 0.5])
+    if "stability" in parts:
+        part_stability(out, (given or [1.0])[0])
+    if "slope" in parts:
+        part_slope(out, given or [1.0, 0.5])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,166 @@
+"""The 2D ground on a compliant base (Lysmer-Kuhlemeyer dashpots, outcrop input) and on a
+layered profile: the pulse leaves through the base, the layered ground follows the exact 1D
+column, the at-rest state holds, and bad profiles or combinations are refused."""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from test_bad_input import failed_clearly, scene  # noqa: E402
+
+
+def write(path, text):
+    path.write_text(text)
+    return str(path)
+
+
+#: 10 m of two layers (Vs 200 / 300 m/s) on rock (Vs 760 m/s): dp = 0.5 m is a fortieth of the
+#: upper layer's wavelength at 10 Hz (the acceptance asks for a twentieth or finer)
+SMALL = """name = "small"
+[[layers]]
+thickness = 5.0
+vs = 200.0
+density = 1900.0
+poisson = 0.35
+[[layers]]
+thickness = 5.0
+vs = 300.0
+density = 2000.0
+poisson = 0.35
+[base]
+type = "%s"
+"""
+ROCK = 'vs = 760.0\ndensity = 2300.0\npoisson = 0.3\n'
+
+
+@pytest.fixture(scope="module")
+def cpu():
+    from taichi_sph import backend
+    backend.init("cpu", 2, "f64")
+
+
+def test_given_a_matched_half_space_when_an_s_pulse_comes_down_then_it_leaves_through_the_base(cpu):
+    """The scene's spacing (dp 0.5 m) and kh: the pulse's second arrival, after the base, is
+    <= 2 % of the first (measured 1.2 %, 2026-12-21); on a rigid base it comes back whole."""
+    from compliant_base import pulse_reflection
+    r = pulse_reflection(0.5, 2.5, "cspm")
+    assert r["R"] <= 0.02, r["R"]
+    # the first arrival is the outcrop velocity (twice the incident wave), to 2 %
+    assert abs(r["first"] / r["incident_x2"] - 1.0) < 0.02, (r["first"], r["incident_x2"])
+    rigid = pulse_reflection(0.5, 2.5, "cspm", base="rigid")
+    assert rigid["R"] > 0.9, rigid["R"]
+
+
+def layered_eta(tmp_path, base, t_end):
+    from taichi_sph.config import Ground2DConfig, RunOptions
+    from taichi_sph.scenes import ground_2d as g
+    prof = write(tmp_path / f"{base}.toml", SMALL % base + (ROCK if base == "elastic" else ""))
+    cfg = Ground2DConfig(dp=0.5, material="elastic", damping=0.0, width=5.0, profile=prof,
+                         input="outcrop" if base == "elastic" else "within", t_end=t_end,
+                         frame_dt=t_end)
+    site = g.load_site(cfg)
+    res = g.simulate(cfg, RunOptions(progress=False), site=site)
+    ex = g.exact_reference(cfg, site, res["motion"], res["n_steps"] * res["dt"])
+    return g.surface_eta(res, ex), ex
+
+
+def test_given_a_layered_ground_on_rock_then_point_b_follows_the_exact_1d_column(cpu, tmp_path):
+    """Elastic, undamped, outcrop input through the dashpots, the first 6 s of the Kobe record:
+    Point B's absolute acceleration against the exact frequency-domain column, eta <= 2e-2;
+    and the compliant column is not the rigid one (the base matters)."""
+    from taichi_sph.metrics import eta
+    from taichi_sph.reference.column_freq import solve_column_freq
+    e, ex = layered_eta(tmp_path, "elastic", 6.0)
+    assert e <= 2e-2, e
+    from taichi_sph.motion import default_motion
+    mo = default_motion()
+    rigid = solve_column_freq([5.0, 5.0], [200.0, 300.0], [1900.0, 2000.0], [0.0, 0.0], mo.t,
+                              mo.acc, t_end=6.0)
+    assert eta(ex["t"], ex["surface_a_abs"], rigid["t"], rigid["surface_a_abs"]) > 0.1
+
+
+@pytest.mark.slow
+def test_given_a_layered_ground_on_rock_then_it_follows_the_1d_column_over_the_whole_record(
+        cpu, tmp_path):
+    """The same over the whole record (41 s)."""
+    e, _ = layered_eta(tmp_path, "elastic", None)
+    assert e <= 2e-2, e
+
+
+def test_given_a_compliant_base_at_rest_then_the_ground_stays_at_rest(cpu, tmp_path):
+    """Gravity only (a zero record), geostatic start, no balancing forces, CSPM, one layer (CSPM
+    is exact on its linear geostatic stress; at a layer interface the stress has a kink and the
+    balance is 2e-3 g there, measured 2026-12-21): the dashpot row carries the overburden
+    (sigma0) and nothing moves. Without sigma0 in the dashpot traction the ground would fall
+    at g."""
+    from taichi_sph.config import Ground2DConfig
+    from taichi_sph.motion import GroundMotion
+    from taichi_sph.scenes import ground_2d as g
+    one = SMALL.split("[[layers]]")
+    prof = write(tmp_path / "p.toml", (one[0] + "[[layers]]" + one[1]).replace("5.0", "10.0", 1) +
+                 '[base]\ntype = "elastic"\n' + ROCK)
+    cfg = Ground2DConfig(dp=1.0, material="elastic", width=10.0, profile=prof, input="outcrop",
+                         t_end=1.0, balance="off")
+    m = g.build(cfg, GroundMotion(np.zeros(200), 0.01))
+    s = m["solver"]
+    for _ in range(m["n_steps"]):
+        s.step(m["dt"])
+    v = np.abs(s.ps.v.to_numpy()).max()
+    assert v < 1e-9, v
+    # the bottom row is the dashpot row, not fixed
+    from taichi_sph.particles import FLAG_DASHPOT, FLAG_FIXED
+    fl = s.ps.flags.to_numpy()[:m["n"]]
+    bottom = m["x"][:, 1] < 1e-9
+    assert (fl[bottom] & FLAG_DASHPOT).all() and not (fl[bottom] & FLAG_FIXED).any()
+
+
+def test_given_a_layered_profile_then_the_rows_take_their_layer_and_the_overburden_adds_up(tmp_path):
+    from taichi_sph.config import Ground2DConfig
+    from taichi_sph.scenes import ground_2d as g
+    prof = write(tmp_path / "p.toml", SMALL % "rigid")
+    cfg = Ground2DConfig(dp=0.5, profile=prof)
+    site = g.load_site(cfg)
+    assert site.height == 10.0 and site.dashpot is None
+    y = np.array([10.0, 7.5, 5.0, 2.5, 0.0])
+    pp = g.properties(cfg, site, y)
+    assert pp["G"][1] == pytest.approx(1900 * 200 ** 2) and pp["G"][3] == pytest.approx(2000 * 300 ** 2)
+    # the interface row: harmonic mean of G, mean of rho
+    assert pp["G"][2] == pytest.approx(2 / (1 / (1900 * 200 ** 2) + 1 / (2000 * 300 ** 2)))
+    assert pp["rho"][2] == pytest.approx(1950.0)
+    g0 = cfg.gravity
+    assert pp["sv"][0] == 0.0
+    assert pp["sv"][2] == pytest.approx(-1900 * g0 * 5.0)
+    assert pp["sv"][4] == pytest.approx(-(1900 + 2000) * g0 * 5.0)
+    el = write(tmp_path / "e.toml", SMALL % "elastic" + ROCK)
+    site = g.load_site(Ground2DConfig(dp=0.5, profile=el, input="outcrop"))
+    vp = 760.0 * np.sqrt(2 * 0.7 / 0.4)
+    assert site.dashpot == pytest.approx((2300 * 760.0, 2300 * vp))
+
+
+@pytest.mark.parametrize("body,args,needles", [
+    (None, ("--input", "outcrop"), ("outcrop", "profile")),
+    (SMALL % "rigid", ("--input", "outcrop"), ("outcrop", "elastic base")),
+    (SMALL % "elastic" + 'vs = -5.0\ndensity = 2300.0\n', ("--input", "outcrop"), ("base.vs",)),
+    (SMALL % "elastic" + 'vs = 760.0\ndensity = 0.0\n', ("--input", "outcrop"), ("base.density",)),
+    (SMALL % "elastic" + 'vs = 760.0\ndensity = 2300.0\ndamping = 0.05\n', ("--input", "outcrop"),
+     ("base.damping",)),
+    (SMALL.replace("poisson = 0.35\n[[", "poisson = 0.35\ndamping = 0.02\n[[", 1) % "rigid", (),
+     ("layers[1].damping",)),
+    (SMALL % "rigid", ("--dp", "4"), ("dp = 4", "depth H = 10")),
+    (SMALL % "rigid", ("--input", "upward"), ("input",)),
+], ids=["outcrop-without-profile", "outcrop-on-rigid", "base-vs", "base-density",
+        "damped-base", "damped-layer", "dp-not-dividing", "unknown-input"])
+def test_given_a_bad_site_then_one_error_line_names_it_and_nothing_is_written(tmp_path, body, args,
+                                                                            needles):
+    extra = []
+    if body is not None:
+        extra = ["--profile", write(tmp_path / "p.toml", body)]
+    out = tmp_path / "out"
+    r = scene("ground_2d", "--t-end", "0.1", *extra, *args, "--out", out)
+    failed_clearly(r, *needles)
+    assert not (out / "ground_2d.h5").exists()
