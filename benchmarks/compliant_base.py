@@ -18,9 +18,13 @@ Parts (``--part``, comma-separated):
   compliant column (what the base changes).
 - ``stability``: CSPM at kh 2.0 / 2.5 / 2.9, dp 1 m, compliant base, the whole record and 20 s
   after: the largest speed in the last 5 s against the largest of the run.
+- ``level``: a 30 m x 10 m elastic level ground as a model file, rigid or compliant base,
+  free-field or roller sides: eta of the surface velocity 2 m from each side against the
+  middle's (the Kobe record's Arias window), and the run's wall time (the columns' cost).
 - ``slope``: the main job's slope (``models/slope_collapse.toml``) on its rigid base and on
   rock (Vs 760 m/s, rho 2300 kg/m3, nu 0.3) as a compliant base with the record as outcrop
-  motion, rollers at the sides both times: the crest displacement at dp 1 and 0.5 m.
+  motion, with rollers or free-field sides: the crest displacement, and the far field 2 m from
+  the left side against the exact 1D column of that side, at dp 1 and 0.5 m.
 
     python benchmarks/compliant_base.py [--part reflection,eta,stability] [--dp 1,0.5,0.25]
         [--threads 2]
@@ -241,40 +245,146 @@ def part_stability(out: Path, dp: float):
                                             "finite", "wall_s"])
 
 
+#: the slope's variants: (base, sides)
+SLOPE_CASES = (("rigid", "roller"), ("compliant", "roller"), ("compliant", "free-field"),
+               ("rigid", "free-field"))
+ROCK = dict(base_vs=760.0, base_density=2300.0, base_poisson=0.3)
+
+
 def part_slope(out: Path, dps):
-    """The main job's slope as a model file on its rigid base and on rock (Vs 760 m/s, rho 2300
-    kg/m3, nu 0.3: a compliant base, the record as outcrop motion), rollers at the sides."""
+    """The main job's slope as a model file (``models/slope_collapse.toml``) on its rigid base
+    and on rock (a compliant base, the record as outcrop motion), with rollers or free-field
+    sides: the crest displacement, and the far field (a probe 2 m from the left side, on the
+    foundation's surface) against the exact 1D column of the left side (6 m of foundation on
+    the same base, elastic: taichi_sph.reference.column_freq)."""
     import dataclasses
     import json
+    import h5py
     from taichi_sph import model as mdl
     from taichi_sph.config import RunOptions
+    from taichi_sph.metrics import eta
+    from taichi_sph.reference.column_freq import solve_column_freq
     from taichi_sph.scenes import model_2d
+    from taichi_sph.scenes import slope_collapse as sc
     base = mdl.load(ROOT / "models" / "slope_collapse.toml")
+    found = base.material("foundation")
     rows = []
     for dp in dps:
-        for kind in ("rigid", "compliant"):
-            over = dict(dp=dp, name=f"slope_{kind}_dp{dp:g}")
+        for kind, sides in SLOPE_CASES:
+            over = dict(dp=dp, name=f"slope_{kind}_{sides}_dp{dp:g}", sides=sides,
+                        probes=base.probes + (mdl.Probe("far_left", 2.0, 6.0),))
             if kind == "compliant":
-                over.update(base="compliant", base_vs=760.0, base_density=2300.0,
-                            base_poisson=0.3, base_input="outcrop")
+                over.update(base="compliant", base_input="outcrop", **ROCK)
             m = dataclasses.replace(base, **over)
             where = out / "slope" / m.name
             t1 = time.perf_counter()
             model_2d.run(m, RunOptions(out=str(where), progress=False), render=False)
+            wall = time.perf_counter() - t1
             summ = json.loads((where / "summary.json").read_text())
             c = summ["probes"]["crest"]
-            rows.append(dict(dp=dp, base=kind, crest_m=c["displacement_m"], crest_dx_m=c["dx_m"],
-                             max_m=summ["max_displacement_m"], n=summ["n_particles"],
-                             simulation_s=summ["simulation_s"], wall_s=time.perf_counter() - t1))
-            print(f"slope dp {dp:g} {kind}: crest |u| {c['displacement_m']:.3f} m, largest "
-                  f"{summ['max_displacement_m']:.3f} m, {summ['simulation_s']:.0f} s", flush=True)
-    write_csv(out / "slope.csv", rows, ["dp", "base", "crest_m", "crest_dx_m", "max_m", "n",
-                                        "simulation_s", "wall_s"])
+            with h5py.File(where / f"{m.name}.h5", "r") as f:
+                tp, vp = f["probes/far_left/t"][()], f["probes/far_left/v"][()][:, 0]
+            mo = sc.shaking_motion(m.slope_config(dp=dp))
+            comp = kind == "compliant"
+            ex = solve_column_freq([6.0], [found.vs], [found.density], [0.0], mo.t, mo.acc,
+                                   base="elastic" if comp else "rigid",
+                                   base_vs=ROCK["base_vs"] if comp else None,
+                                   base_density=ROCK["base_density"] if comp else None,
+                                   input="outcrop" if comp else "within", t_end=mo.duration)
+            e_far = eta(ex["t"], ex["surface_v_rel"], tp, vp, t_end=min(mo.duration, tp[-1]))
+            rows.append(dict(dp=dp, base=kind, sides=sides, crest_m=c["displacement_m"],
+                             crest_dx_m=c["dx_m"], max_m=summ["max_displacement_m"],
+                             far_eta=e_far, n=summ["n_particles"],
+                             simulation_s=summ["simulation_s"], wall_s=wall))
+            print(f"slope dp {dp:g} {kind} base, {sides} sides: crest |u| "
+                  f"{c['displacement_m']:.3f} m, largest {summ['max_displacement_m']:.3f} m, far "
+                  f"field eta {e_far:.3g} against the 1D column; simulation "
+                  f"{summ['simulation_s']:.0f} s", flush=True)
+    write_csv(out / "slope.csv", rows, ["dp", "base", "sides", "crest_m", "crest_dx_m", "max_m",
+                                        "far_eta", "n", "simulation_s", "wall_s"])
+
+
+LEVEL = """[model]
+name = "level"
+dp = 1.0
+[[material]]
+name = "soil"
+model = "elastic"
+density = 1900.0
+vs = 150.0
+nu = 0.3
+[[region]]
+name = "ground"
+material = "soil"
+polygon = [[0.0, 0.0], [30.0, 0.0], [30.0, 10.0], [0.0, 10.0]]
+[motion]
+window = "arias"
+[analysis]
+settle = 0.5
+after = 0.0
+[output]
+render = false
+frame_dt = 1.0
+[[output.probe]]
+name = "mid"
+x = 15.0
+y = 10.0
+[[output.probe]]
+name = "left2"
+x = 2.0
+y = 10.0
+[[output.probe]]
+name = "right2"
+x = 28.0
+y = 10.0
+"""
+
+
+def level_ground(dp: float, base: str, sides: str, work: Path, t_end: float | None = None):
+    """A 30 m x 10 m elastic level ground (Vs 150 m/s) as a model file, the Kobe record's Arias
+    window: eta of the surface velocity 2 m from each side against the middle's, and the run's
+    simulation wall time."""
+    import dataclasses
+    from taichi_sph import model as mdl
+    from taichi_sph.config import RunOptions
+    from taichi_sph.metrics import eta
+    from taichi_sph.scenes import model_2d
+    from taichi_sph.scenes import slope_collapse as sc
+    path = work / "level.toml"
+    path.write_text(LEVEL)
+    over = dict(dp=dp, sides=sides, t_end=t_end)
+    if base == "compliant":
+        over.update(base="compliant", base_input="outcrop", **ROCK)
+    m = dataclasses.replace(mdl.load(path), **over)
+    cfg = m.slope_config(render=False)
+    res = sc.simulate(cfg, RunOptions(progress=False), structure=model_2d.structure(m, cfg),
+                      motion=sc.shaking_motion(cfg))
+    p = res["probes"]
+    mid = p["mid"]
+    e = [eta(mid["t"], mid["v"][:, 0], p[k]["t"], p[k]["v"][:, 0]) for k in ("left2", "right2")]
+    return dict(dp=dp, base=base, sides=sides, eta_left=e[0], eta_right=e[1],
+                mid_peak=float(np.abs(mid["v"][:, 0]).max()), n=res["n_particles"],
+                steps=res["n_steps"], run_s=res["wall_s"])
+
+
+def part_level(out: Path, dps):
+    rows = []
+    for dp in dps:
+        for base in ("rigid", "compliant"):
+            for sides in ("free-field", "roller"):
+                r = level_ground(dp, base, sides, out)
+                rows.append(r)
+                print(f"level dp {dp:g} {base} base, {sides} sides: eta 2 m from the sides "
+                      f"against the middle {r['eta_left']:.3g} / {r['eta_right']:.3g}; middle "
+                      f"peak {r['mid_peak']:.3g} m/s; run {r['run_s']:.1f} s "
+                      f"({r['steps']} steps, {r['n']} particles)", flush=True)
+    write_csv(out / "level.csv", rows, ["dp", "base", "sides", "eta_left", "eta_right",
+                                        "mid_peak", "n", "steps", "run_s"])
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--part", default="reflection,eta,stability")
+    p.add_argument("--part", default="reflection,eta,stability,level,slope")
     p.add_argument("--dp", default=None, help="spacings (default: 1,0.5,0.25 for reflection, "
                                               "1,0.5 for eta)")
     p.add_argument("--threads", type=int, default=None)
@@ -292,6 +402,8 @@ def main(argv=None):
         part_eta(out, given or [1.0, 0.5])
     if "stability" in parts:
         part_stability(out, (given or [1.0])[0])
+    if "level" in parts:
+        part_level(out, given or [1.0, 0.5])
     if "slope" in parts:
         part_slope(out, given or [1.0, 0.5])
     return 0

@@ -38,6 +38,8 @@ WINDOWS = ("arias", "whole")
 #: [base] types: the lowest row moves with the input, or Lysmer-Kuhlemeyer dashpots of an elastic
 #: half-space (vs, density, poisson) with outcrop input
 BASES = ("rigid", "compliant")
+#: [sides] types: rollers (the side columns follow the base horizontally), or free-field columns
+SIDES = ("roller", "free-field")
 TABLES = ("model", "material", "region", "base", "sides", "motion", "analysis", "output",
           "numerics")
 
@@ -400,7 +402,7 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
         kw["base_input"] = inp
     if "sides" in data:
         t = _Table(src, "[sides]", data["sides"])
-        kw["sides"] = t.get("type", str, "roller", check=_one_of(("roller",)))
+        kw["sides"] = t.get("type", str, "roller", check=_one_of(SIDES))
         t.done()
     if "motion" in data:
         t = _Table(src, "[motion]", data["motion"])

@@ -26,6 +26,7 @@ FLAG_STRESS_FREE = 8      # free-surface particle: stress assigned explicitly (z
 FLAG_TRACTION = 16        # stress assigned explicitly from a load history
 FLAG_BOUNDARY = 32        # captured boundary particle (|psi| >= eps, eq. 3.6)
 FLAG_DASHPOT = 64         # compliant-base particle (Lysmer dashpot)
+FLAG_FREEFIELD = 128      # side particle coupled to a free-field column
 
 
 class ParticleState:

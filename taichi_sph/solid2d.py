@@ -62,8 +62,8 @@ import taichi as ti
 
 from . import kernels
 from .neighbours import ERR_CANDIDATES, lattice_capacity
-from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_ROLLER_X, FLAG_ROLLER_Y,
-                        FLAG_STRESS_FREE)
+from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD, FLAG_ROLLER_X,
+                        FLAG_ROLLER_Y, FLAG_STRESS_FREE)
 
 
 @ti.data_oriented
@@ -76,7 +76,7 @@ class Solid2D:
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
                  ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True,
                  pair_lists=True, uniform_constants=True, open_packing=False, softening=None,
-                 base_dashpot=None):
+                 base_dashpot=None, free_field=None):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -108,6 +108,14 @@ class Solid2D:
         if self.dashpot and not (self.Zs > 0.0 and self.Zp > 0.0):
             from .errors import ConfigError
             raise ConfigError(f"base_dashpot impedances must be > 0, got {base_dashpot!r}")
+        # free-field sides (compile-time): a taichi_sph.free_field.FreeField, coupled to the
+        # particles flagged FLAG_FREEFIELD (see release_sides)
+        self.ff = free_field
+        self.has_ff = free_field is not None
+        if self.has_ff and momentum != "symmetric":
+            from .errors import ConfigError
+            raise ConfigError("free-field sides act as external forces: they need "
+                              "momentum='symmetric'")
         self.art_stress = float(art_stress)
         if self.art_stress > 0.0 and not grid.kernel_values:
             from .errors import ConfigError
@@ -202,6 +210,8 @@ class Solid2D:
         self.recording = True
         self.input_scale = ti.field(float, shape=())
         self.input_scale[None] = 1.0
+        if self.has_ff:
+            self.ff.bind(self)
         # memory locality: every sort_every steps (0 = never, lagrangian only) the particles are
         # permuted into the grid's cell order; pid[slot] is the particle in a slot, and
         # everything handed out (snapshot, particle_array, probes) is in the original order
@@ -435,7 +445,7 @@ class Solid2D:
         # a scene's free surface (corners on a roller side included: its at-rest pressure is 0
         # at the surface); a captured boundary particle only where nothing is prescribed
         fl = self.ps.flags[i]
-        held = FLAG_FIXED | FLAG_ROLLER_X | FLAG_ROLLER_Y | FLAG_DASHPOT
+        held = FLAG_FIXED | FLAG_ROLLER_X | FLAG_ROLLER_Y | FLAG_DASHPOT | FLAG_FREEFIELD
         return (fl & FLAG_STRESS_FREE) != 0 or ((fl & FLAG_BOUNDARY) != 0 and (fl & held) == 0)
 
     @ti.func
@@ -892,6 +902,9 @@ class Solid2D:
                     k = dt / (self.rho_of(i) * self.dp)
                     v = ti.Vector([v[0] / (1.0 + k * self.Zs), v[1] / (1.0 + k * self.Zp)])
                     self.acc[i] = (v - self.ps.v[i]) / dt
+            if ti.static(self.has_ff):
+                if fl & FLAG_FREEFIELD:
+                    v = self._free_field_velocity(i, v, dt)
             if fl & FLAG_FIXED:
                 v = ti.Vector.zero(float, 2)
             if fl & FLAG_ROLLER_X:
@@ -907,12 +920,51 @@ class Solid2D:
                 ti.atomic_max(self.disp2[None], (xn - self.x_bin[i]).norm_sqr())
             if ti.static(self.has_soft):
                 self.soft.spread(self.ps.x[i], self.vol_of(i), self.eps_p[i])
+        if ti.static(self.has_ff):
+            self.ff.advance_func(t, dt)     # after the sides have read the columns at t
         if record:
             for p in range(self.n_probes):
                 q = self.probe_idx[p]
                 self.rec_v[rec_index, p] = self.ps.v[q]
                 self.rec_a[rec_index, p] = self.acc[q] + ti.Vector([ag, 0.0])
         return self.disp2[None]
+
+    @ti.func
+    def _free_field_velocity(self, i, v, dt):
+        """The side particle's new velocity with its free-field traction and dashpots (see
+        taichi_sph.free_field), semi-implicit in the dashpots; ``v``: without them."""
+        q = self.ff.node[i]
+        sd = q // self.ff.nmax
+        k = q - sd * self.ff.nmax
+        rho = self.rho_of(i)
+        kk = dt / (rho * self.dp)
+        zp = rho * self.cp[i]
+        zs = ti.sqrt(rho * self.G[i])
+        nx = 2.0 * sd - 1.0                       # outward normal: -1 left, +1 right
+        vn = ti.Vector([(v[0] + kk * zp * self.ff.v[sd, k]) / (1.0 + kk * zp),
+                        (v[1] + kk * nx * self.ff.tau_at(sd, k)) / (1.0 + kk * zs)])
+        self.acc[i] += (vn - v) / dt
+        return vn
+
+    def release_sides(self):
+        """Turn the side columns' rollers into the free-field coupling (a solver built with
+        ``free_field``): the horizontal reaction that held each side particle as a roller is
+        kept as its at-rest force (``f_eq``, x component), and from here the free-field columns
+        carry the far field."""
+        if not self.has_ff:
+            from .errors import ConfigError
+            raise ConfigError("release_sides needs a solver built with free_field=FreeField")
+        self._current_lists()
+        self._pass1(0.0, False, False, False)
+        self._release_sides()
+
+    @ti.kernel
+    def _release_sides(self):
+        for i in range(self.n_own):
+            fl = self.ps.flags[i]
+            if self.ff.node[i] >= 0 and (fl & (FLAG_FIXED | FLAG_DASHPOT)) == 0:
+                self.ps.flags[i] = (fl & ~FLAG_ROLLER_X) | FLAG_FREEFIELD
+                self.f_eq[i][0] = -self.stress_force(i)[0] / self.rho_of(i)
 
     @ti.kernel
     def _refresh(self):
@@ -963,6 +1015,8 @@ class Solid2D:
             fs.append(self.eps_hat)
         if self.open_packing:
             fs.append(self.e_open)
+        if self.has_ff:
+            fs.append(self.ff.node)
         fs += [f for f in (ps.stress, ps.stress_zz) if f is not None] + list(ps.extra.values())
         return fs
 

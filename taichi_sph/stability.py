@@ -99,12 +99,12 @@ class _BodyMonitor:
 
 def _model_case(model, cfg, over, materials):
     """(cfg, structure) of a model file's run with its materials mapped by ``materials``. A
-    compliant base stays rigid here: the analyses are static (gravity, a constant horizontal
-    body force), which the base's dashpots would not resist."""
+    compliant base stays rigid and free-field sides stay rollers here: the analyses are static
+    (gravity, a constant horizontal body force), which dashpots would not resist."""
     from .scenes import model_2d
     m = model.with_materials(materials)
     c = dataclasses.replace(cfg, **over)
-    return c, dataclasses.replace(model_2d.structure(m, c), dashpot=None)
+    return c, dataclasses.replace(model_2d.structure(m, c), dashpot=None, free_field=False)
 
 
 def run_reduced(cfg, opts, F: float, t_end: float, model=None):

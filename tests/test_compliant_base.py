@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from taichi_sph.errors import ConfigError
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "tests"))
@@ -164,3 +166,27 @@ def test_given_a_bad_site_then_one_error_line_names_it_and_nothing_is_written(tm
     r = scene("ground_2d", "--t-end", "0.1", *extra, *args, "--out", out)
     failed_clearly(r, *needles)
     assert not (out / "ground_2d.h5").exists()
+
+
+def test_given_free_field_sides_then_a_level_ground_moves_near_its_sides_as_in_the_middle(cpu,
+                                                                                        tmp_path):
+    """A 30 m x 10 m elastic level ground (model file, rigid base), 6 s of the Kobe record's
+    Arias window: 2 m from each side the surface velocity equals the middle's to eta <= 1e-2
+    with free-field sides (measured 2.6e-3 at dp 1 m, 2026-12-21); with rollers it does not."""
+    from compliant_base import level_ground
+    ff = level_ground(1.0, "rigid", "free-field", tmp_path, t_end=6.0)
+    assert max(ff["eta_left"], ff["eta_right"]) <= 1e-2, ff
+    rollers = level_ground(1.0, "rigid", "roller", tmp_path, t_end=6.0)
+    assert min(rollers["eta_left"], rollers["eta_right"]) > 0.1, rollers
+
+
+def test_given_free_field_sides_then_the_model_file_says_so_and_a_broken_side_is_refused(tmp_path):
+    from taichi_sph import model as mdl
+    from taichi_sph.free_field import side_columns
+    import compliant_base
+    p = tmp_path / "level.toml"
+    p.write_text(compliant_base.LEVEL + '[sides]\ntype = "free-field"\n')
+    assert mdl.load(p).sides == "free-field"
+    x = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 3.0], [1.0, 0.0], [1.0, 1.0], [1.0, 2.0]])
+    with pytest.raises(ConfigError, match="left side column .* unbroken"):
+        side_columns(x, 1.0)

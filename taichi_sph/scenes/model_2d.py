@@ -66,7 +66,7 @@ def structure(model: mdl.Model, cfg):
                      vp=max(m["vp"] for m in el), probes=probes, lo=[x0 - pad, y0 - pad],
                      hi=[x1 + pad, y1 + 0.5 * (y1 - y0) + pad],
                      law=lambda grid: law(model, cfg, grid), region=region,
-                     dashpot=dashpot_of(model))
+                     dashpot=dashpot_of(model), free_field=model.sides == "free-field")
 
 
 def dashpot_of(model: mdl.Model):

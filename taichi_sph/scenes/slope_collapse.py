@@ -82,6 +82,9 @@ class Structure:
     #: (Z_s, Z_p) [Pa s/m] of a compliant base under outcrop input: the fixed bottom row
     #: settles as a rigid base and becomes the dashpot row when the shaking starts
     dashpot: tuple | None = None
+    #: free-field columns at the two sides (the side rollers hold the settling, then the
+    #: columns take over when the shaking starts)
+    free_field: bool = False
 
 
 def slope_structure(cfg: SlopeConfig) -> Structure:
@@ -142,13 +145,24 @@ def build(cfg: SlopeConfig, motion, uniform_constants: bool = True, structure=No
                      dp=cfg.dp, probes=st.probes, record_every=rec_every, n_records=n_rec,
                      sort_every=cfg.sort_every, skin=cfg.skin,
                      pair_lists=cfg.pair_lists or cfg.art_stress > 0 or cfg.rebuild_every > 1,
-                     uniform_constants=uniform_constants, base_dashpot=st.dashpot)
+                     uniform_constants=uniform_constants, base_dashpot=st.dashpot,
+                     free_field=free_field_of(st, cfg, n))
     solver.rebuild_every = cfg.rebuild_every
     solver.set_stress(geostatic_stress(st.depth, st.rho, st.nu, cfg.gravity))
     solver.remember_x0()
     return dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, mat=mat, dt=dt, rec_every=rec_every,
                 crest=crest, shake=shake, n=n, n_rec=n_rec, vp=vp, probes=st.probes,
                 dashpot=st.dashpot)
+
+
+def free_field_of(st: Structure, cfg: SlopeConfig, n: int):
+    """The structure's free-field columns (taichi_sph.free_field), or None."""
+    if not st.free_field:
+        return None
+    from ..free_field import FreeField, side_columns
+    sides = side_columns(st.x, cfg.dp)
+    return FreeField(sides, st.G, st.rho, cfg.dp, n,
+                     base_zs=None if st.dashpot is None else st.dashpot[0])
 
 
 def slope_material(cfg: SlopeConfig, grid):
@@ -177,7 +191,7 @@ def shaking_motion(cfg: SlopeConfig):
 def _state_objects(m):
     """The objects whose state a checkpoint keeps (see :mod:`taichi_sph.io.checkpoint`)."""
     s = m["solver"]
-    return dict(solver=s, grid=m["grid"], ops=m["ops"], ps=m["ps"], soft=s.soft)
+    return dict(solver=s, grid=m["grid"], ops=m["ops"], ps=m["ps"], soft=s.soft, ff=s.ff)
 
 
 def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, progress=False,
@@ -253,6 +267,8 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
         s.begin_stage(0.0, cfg.damping, recording=True, origin=True)
         if m["dashpot"] is not None:
             s.release_base()
+        if s.has_ff:
+            s.release_sides()
         emit(0, True)
 
     def advance(g):
