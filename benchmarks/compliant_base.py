@@ -25,6 +25,8 @@ Parts (``--part``, comma-separated):
   rock (Vs 760 m/s, rho 2300 kg/m3, nu 0.3) as a compliant base with the record as outcrop
   motion, with rollers or free-field sides: the crest displacement, and the far field 2 m from
   the left side against the exact 1D column of that side, at dp 1 and 0.5 m.
+- ``cost``: the slope's step time at dp 0.5 m with free-field sides (rigid and compliant base)
+  against rollers, A/B in one process (best of 5 x 400 steps each, alternating).
 
     python benchmarks/compliant_base.py [--part reflection,eta,stability] [--dp 1,0.5,0.25]
         [--threads 2]
@@ -73,8 +75,11 @@ def ricker_motion(dt: float = 0.001, t_end: float = 1.6):
 
 
 def pulse_reflection(dp: float, kh: float, method: str = "cspm", work: Path | None = None,
-                     base: str = "elastic", momentum: str = "auto") -> dict:
-    """One run of the pulse test (backend already initialised): R and the surface history."""
+                     base: str = "elastic", momentum: str = "auto", width: float | None = None
+                     ) -> dict:
+    """One run of the pulse test (backend already initialised): R and the surface history.
+    ``width`` [m] (default PULSE's): the ground is laterally uniform (mirror sides), so any
+    width gives the same response."""
     import tempfile
     from taichi_sph.config import Ground2DConfig
     from taichi_sph.scenes import ground_2d as g
@@ -84,7 +89,7 @@ def pulse_reflection(dp: float, kh: float, method: str = "cspm", work: Path | No
     with tempfile.TemporaryDirectory(dir=work) as tmp:
         prof = pulse_profile(Path(tmp) / "pulse.toml", base)
         cfg = Ground2DConfig(dp=dp, kh=kh, method=method, material="elastic", damping=0.0,
-                             width=P["width"], profile=str(prof),
+                             width=width or P["width"], profile=str(prof),
                              input="outcrop" if base == "elastic" else "within",
                              t_end=mo.duration, frame_dt=mo.duration, momentum=momentum)
         m = g.build(cfg, mo)
@@ -382,6 +387,54 @@ def part_level(out: Path, dps):
                                         "mid_peak", "n", "steps", "run_s"])
 
 
+def part_cost(out: Path, dp: float, steps: int = 400, repeats: int = 5):
+    """Step time of the main job's slope (model file, dp) with free-field sides against rollers
+    (and with a compliant base), in one process, alternating: the time of ``steps`` shaking
+    steps after the switch, best of ``repeats`` per variant (compile time apart)."""
+    import dataclasses
+    import taichi as ti
+    from taichi_sph import model as mdl
+    from taichi_sph.scenes import model_2d
+    from taichi_sph.scenes import slope_collapse as sc
+    base = dataclasses.replace(mdl.load(ROOT / "models" / "slope_collapse.toml"), dp=dp)
+    variants = {"rigid, rollers": base,
+                "rigid, free-field": dataclasses.replace(base, sides="free-field"),
+                "compliant, free-field": dataclasses.replace(
+                    base, sides="free-field", base="compliant", base_input="outcrop", **ROCK)}
+    solvers = {}
+    for name, m in variants.items():
+        cfg = m.slope_config(render=False)
+        b = sc.build(cfg, sc.shaking_motion(cfg), structure=model_2d.structure(m, cfg))
+        s, dt = b["solver"], b["dt"]
+        t0 = time.perf_counter()
+        s.step(dt)
+        ti.sync()
+        compile_s = time.perf_counter() - t0
+        s.begin_stage(0.0, cfg.damping, recording=True, origin=True)
+        if b["dashpot"] is not None:
+            s.release_base()
+        if s.has_ff:
+            s.release_sides()
+        solvers[name] = (s, dt, compile_s, b["n"])
+    best = {k: float("inf") for k in solvers}
+    for _ in range(repeats):
+        for name, (s, dt, _, _) in solvers.items():
+            ti.sync()
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                s.step(dt)
+            ti.sync()
+            best[name] = min(best[name], (time.perf_counter() - t0) / steps)
+    rows = []
+    ref = best["rigid, rollers"]
+    for name, (s, dt, compile_s, n) in solvers.items():
+        rows.append(dict(dp=dp, variant=name, n=n, step_ms=1e3 * best[name],
+                         ratio=best[name] / ref, compile_s=compile_s))
+        print(f"cost dp {dp:g} {name}: {1e3 * best[name]:.3f} ms per step "
+              f"({best[name] / ref:.3f} x rollers), compile {compile_s:.1f} s", flush=True)
+    write_csv(out / "cost.csv", rows, ["dp", "variant", "n", "step_ms", "ratio", "compile_s"])
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--part", default="reflection,eta,stability,level,slope")
@@ -406,6 +459,8 @@ def main(argv=None):
         part_level(out, given or [1.0, 0.5])
     if "slope" in parts:
         part_slope(out, given or [1.0, 0.5])
+    if "cost" in parts:
+        part_cost(out, (given or [0.5])[0])
     return 0
 
 

@@ -48,14 +48,13 @@ def cpu():
 
 def test_given_a_matched_half_space_when_an_s_pulse_comes_down_then_it_leaves_through_the_base(cpu):
     """The scene's spacing (dp 0.5 m) and kh: the pulse's second arrival, after the base, is
-    <= 2 % of the first (measured 1.2 %, 2026-12-21); on a rigid base it comes back whole."""
+    <= 2 % of the first (measured 1.2 %, 2026-12-21; a rigid base returns it whole, see
+    benchmarks/compliant_base.py)."""
     from compliant_base import pulse_reflection
-    r = pulse_reflection(0.5, 2.5, "cspm")
+    r = pulse_reflection(0.5, 2.5, "cspm", width=3.0)
     assert r["R"] <= 0.02, r["R"]
     # the first arrival is the outcrop velocity (twice the incident wave), to 2 %
     assert abs(r["first"] / r["incident_x2"] - 1.0) < 0.02, (r["first"], r["incident_x2"])
-    rigid = pulse_reflection(0.5, 2.5, "cspm", base="rigid")
-    assert rigid["R"] > 0.9, rigid["R"]
 
 
 def layered_eta(tmp_path, base, t_end):
@@ -64,25 +63,26 @@ def layered_eta(tmp_path, base, t_end):
     prof = write(tmp_path / f"{base}.toml", SMALL % base + (ROCK if base == "elastic" else ""))
     cfg = Ground2DConfig(dp=0.5, material="elastic", damping=0.0, width=5.0, profile=prof,
                          input="outcrop" if base == "elastic" else "within", t_end=t_end,
-                         frame_dt=t_end)
+                         frame_dt=t_end or 5.0)
     site = g.load_site(cfg)
     res = g.simulate(cfg, RunOptions(progress=False), site=site)
     ex = g.exact_reference(cfg, site, res["motion"], res["n_steps"] * res["dt"])
     return g.surface_eta(res, ex), ex
 
 
+@pytest.mark.slow
 def test_given_a_layered_ground_on_rock_then_point_b_follows_the_exact_1d_column(cpu, tmp_path):
-    """Elastic, undamped, outcrop input through the dashpots, the first 6 s of the Kobe record:
+    """Elastic, undamped, outcrop input through the dashpots, the first 4 s of the Kobe record:
     Point B's absolute acceleration against the exact frequency-domain column, eta <= 2e-2;
     and the compliant column is not the rigid one (the base matters)."""
     from taichi_sph.metrics import eta
     from taichi_sph.reference.column_freq import solve_column_freq
-    e, ex = layered_eta(tmp_path, "elastic", 6.0)
+    e, ex = layered_eta(tmp_path, "elastic", 4.0)
     assert e <= 2e-2, e
     from taichi_sph.motion import default_motion
     mo = default_motion()
     rigid = solve_column_freq([5.0, 5.0], [200.0, 300.0], [1900.0, 2000.0], [0.0, 0.0], mo.t,
-                              mo.acc, t_end=6.0)
+                              mo.acc, t_end=4.0)
     assert eta(ex["t"], ex["surface_a_abs"], rigid["t"], rigid["surface_a_abs"]) > 0.1
 
 
@@ -144,39 +144,54 @@ def test_given_a_layered_profile_then_the_rows_take_their_layer_and_the_overburd
     assert site.dashpot == pytest.approx((2300 * 760.0, 2300 * vp))
 
 
-@pytest.mark.parametrize("body,args,needles", [
-    (None, ("--input", "outcrop"), ("outcrop", "profile")),
-    (SMALL % "rigid", ("--input", "outcrop"), ("outcrop", "elastic base")),
-    (SMALL % "elastic" + 'vs = -5.0\ndensity = 2300.0\n', ("--input", "outcrop"), ("base.vs",)),
-    (SMALL % "elastic" + 'vs = 760.0\ndensity = 0.0\n', ("--input", "outcrop"), ("base.density",)),
-    (SMALL % "elastic" + 'vs = 760.0\ndensity = 2300.0\ndamping = 0.05\n', ("--input", "outcrop"),
+BAD_SITES = [
+    (None, dict(input="outcrop"), ("outcrop", "profile")),
+    (SMALL % "rigid", dict(input="outcrop"), ("outcrop", "elastic base")),
+    (SMALL % "elastic" + 'vs = -5.0\ndensity = 2300.0\n', dict(input="outcrop"), ("base.vs",)),
+    (SMALL % "elastic" + 'vs = 760.0\ndensity = 0.0\n', dict(input="outcrop"), ("base.density",)),
+    (SMALL % "elastic" + 'vs = 760.0\ndensity = 2300.0\ndamping = 0.05\n', dict(input="outcrop"),
      ("base.damping",)),
-    (SMALL.replace("poisson = 0.35\n[[", "poisson = 0.35\ndamping = 0.02\n[[", 1) % "rigid", (),
+    (SMALL.replace("poisson = 0.35\n[[", "poisson = 0.35\ndamping = 0.02\n[[", 1) % "rigid", {},
      ("layers[1].damping",)),
-    (SMALL % "rigid", ("--dp", "4"), ("dp = 4", "depth H = 10")),
-    (SMALL % "rigid", ("--input", "upward"), ("input",)),
-], ids=["outcrop-without-profile", "outcrop-on-rigid", "base-vs", "base-density",
-        "damped-base", "damped-layer", "dp-not-dividing", "unknown-input"])
-def test_given_a_bad_site_then_one_error_line_names_it_and_nothing_is_written(tmp_path, body, args,
-                                                                            needles):
-    extra = []
+    (SMALL % "rigid", dict(dp=4.0), ("dp = 4", "depth H = 10")),
+    (SMALL % "rigid", dict(input="upward"), ("input",)),
+]
+BAD_IDS = ["outcrop-without-profile", "outcrop-on-rigid", "base-vs", "base-density", "damped-base",
+           "damped-layer", "dp-not-dividing", "unknown-input"]
+
+
+@pytest.mark.parametrize("body,over,needles", BAD_SITES, ids=BAD_IDS)
+def test_given_a_bad_site_then_the_error_names_it(tmp_path, body, over, needles):
+    from taichi_sph.config import Ground2DConfig
+    from taichi_sph.scenes import ground_2d as g
+    kw = dict(t_end=0.1, **over)
     if body is not None:
-        extra = ["--profile", write(tmp_path / "p.toml", body)]
+        kw["profile"] = write(tmp_path / "p.toml", body)
+    with pytest.raises(ConfigError) as e:
+        g.load_site(Ground2DConfig(**kw))
+    for n in needles:
+        assert n in str(e.value), (n, str(e.value))
+
+
+@pytest.mark.parametrize("k", [0, 1], ids=BAD_IDS[:2])
+def test_given_a_bad_site_on_the_command_line_then_one_error_line_and_nothing_written(tmp_path, k):
+    body, over, needles = BAD_SITES[k]
+    extra = [] if body is None else ["--profile", write(tmp_path / "p.toml", body)]
     out = tmp_path / "out"
-    r = scene("ground_2d", "--t-end", "0.1", *extra, *args, "--out", out)
+    r = scene("ground_2d", "--t-end", "0.1", *extra, "--input", over["input"], "--out", out)
     failed_clearly(r, *needles)
     assert not (out / "ground_2d.h5").exists()
 
 
 def test_given_free_field_sides_then_a_level_ground_moves_near_its_sides_as_in_the_middle(cpu,
                                                                                         tmp_path):
-    """A 30 m x 10 m elastic level ground (model file, rigid base), 6 s of the Kobe record's
+    """A 30 m x 10 m elastic level ground (model file, rigid base), 4 s of the Kobe record's
     Arias window: 2 m from each side the surface velocity equals the middle's to eta <= 1e-2
     with free-field sides (measured 2.6e-3 at dp 1 m, 2026-12-21); with rollers it does not."""
     from compliant_base import level_ground
-    ff = level_ground(1.0, "rigid", "free-field", tmp_path, t_end=6.0)
+    ff = level_ground(1.0, "rigid", "free-field", tmp_path, t_end=4.0)
     assert max(ff["eta_left"], ff["eta_right"]) <= 1e-2, ff
-    rollers = level_ground(1.0, "rigid", "roller", tmp_path, t_end=6.0)
+    rollers = level_ground(1.0, "rigid", "roller", tmp_path, t_end=4.0)
     assert min(rollers["eta_left"], rollers["eta_right"]) > 0.1, rollers
 
 

@@ -140,11 +140,18 @@ def test_given_a_signal_to_the_command_then_it_stops_cleanly_and_resumes_bitwise
 
 
 @pytest.mark.slow
-def test_given_a_model_run_stopped_then_resumed_then_it_ends_bitwise(tmp_path, monkeypatch, ti64):
+@pytest.mark.parametrize("site", ["rigid", "compliant+free-field"])
+def test_given_a_model_run_stopped_then_resumed_then_it_ends_bitwise(tmp_path, monkeypatch, ti64,
+                                                                     site):
+    """Stopped in the shaking (step 900 at dp 1 m); with a compliant base and free-field
+    sides their columns' state is in the checkpoint too."""
     import dataclasses
     from taichi_sph import model as mdl
     from taichi_sph.scenes import model_2d
     m = dataclasses.replace(mdl.load(ROOT / "models" / "cut_slope.toml"), dp=1.0)
+    if site != "rigid":
+        m = dataclasses.replace(m, base="compliant", base_vs=760.0, base_density=2300.0,
+                                base_input="outcrop", sides="free-field")
     over = dict(t_settle=0.2, t_end=1.0, render=False)
     a = model_2d.run(m, RunOptions(out=str(tmp_path / "a"), progress=False), **over)
     _stop_after(monkeypatch, 900)
