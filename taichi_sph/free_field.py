@@ -76,22 +76,6 @@ class FreeField:
         self.node.from_numpy(node)
         self.n_nodes = int(sum(heights))
 
-    def bind(self, solver):
-        """Take the section's input motion, its scale and damping (the same for the columns)."""
-        self.motion, self.input_scale, self.damping_f = (solver.motion, solver.input_scale,
-                                                         solver.damping_f)
-        self.motion_dt, self.n_motion = solver.motion_dt, solver.n_motion
-
-    @ti.func
-    def ground_acc(self, t):
-        s = t / self.motion_dt
-        k = int(ti.floor(s))
-        a = 0.0
-        if k >= 0 and k < self.n_motion - 1:
-            f = s - k
-            a = (1.0 - f) * self.motion[k] + f * self.motion[k + 1]
-        return a * self.input_scale[None]
-
     @ti.func
     def tau_at(self, s, k):
         """The shear stress at node k (the mean of the mid-node values on each side; 0 above the
@@ -105,17 +89,16 @@ class FreeField:
         return 0.5 * (lo + hi)
 
     @ti.kernel
-    def advance(self, t: float, dt: float):
-        """One step of both columns from t, on its own (the section's step calls
-        :meth:`advance_func` at the end of its second pass instead: one launch fewer)."""
-        self.advance_func(t, dt)
+    def advance(self, ag: float, c: float, dt: float):
+        """One step of both columns on its own (the section's step calls :meth:`advance_func`
+        at the end of its second pass instead, with its own input and damping)."""
+        self.advance_func(ag, c, dt)
 
     @ti.func
-    def advance_func(self, t, dt):
-        """One step of both columns from t (symplectic Euler: v from tau, then tau from the new
-        v), with the section's input and damping."""
-        ag = self.ground_acc(t)
-        c = self.damping_f[None]
+    def advance_func(self, ag, c, dt):
+        """One step of both columns (symplectic Euler: v from tau, then tau from the new v)
+        under the frame's acceleration ``ag`` [m/s2] with the mass-proportional damping ``c``
+        [1/s]."""
         # a few dozen nodes: serial on the launching thread (waking the workers costs more)
         ti.loop_config(serialize=True)
         for s, k in ti.ndrange(2, self.nmax):

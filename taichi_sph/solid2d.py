@@ -31,7 +31,9 @@ pass 2:
   4. a_i = (div sigma)_i / rho_i + g - a_g(t) e_x - c v_i  [+ artificial viscosity]
      [+ artificial stress] [+ the compact-stencil dispersion correction and its grid-scale
      viscosity, fixed particles only: see :meth:`Solid2D._setup_dispersion`], in one sweep;
-     then v += dt a with the constraints (fixed: v = 0, moving with the base; rollers),
+     then v += dt a with the constraints (fixed: v = 0, moving with the base; rollers;
+     [compliant base] the half-space's dashpots, see :meth:`Solid2D.assign_boundary_stress`;
+     [free-field sides] the side columns' traction and dashpots, ``taichi_sph.free_field``),
      [fixed particles] u += dt v (their displacement), and [lagrangian] x += dt v; [softening]
      each particle's plastic strain spread to the nonlocal grid at its new position (serial).
 
@@ -210,8 +212,6 @@ class Solid2D:
         self.recording = True
         self.input_scale = ti.field(float, shape=())
         self.input_scale[None] = 1.0
-        if self.has_ff:
-            self.ff.bind(self)
         # memory locality: every sort_every steps (0 = never, lagrangian only) the particles are
         # permuted into the grid's cell order; pid[slot] is the particle in a slot, and
         # everything handed out (snapshot, particle_array, probes) is in the original order
@@ -476,8 +476,8 @@ class Solid2D:
         the half-space acts as an external force on each dashpot particle, the traction times
         its share dp of the interface, t = -(Z_s v_x, Z_p v_y) + t0, integrated implicitly
         (v = (v + dt a) / (1 + dt Z / (rho dp)), stable at any impedance), with the at-rest
-        part t0 the reaction the particle needs (``f_eq``, set by :meth:`release_base` or
-        :meth:`equilibrate`)."""
+        part t0 the reaction the particle needs (``f_eq``, set by :meth:`hold_base`, which
+        :meth:`release_base` calls)."""
         if ti.static(self.dashpot and self.momentum == "difference"):
             if self.ps.flags[i] & FLAG_DASHPOT:
                 s = self.sigma[i]
@@ -921,7 +921,8 @@ class Solid2D:
             if ti.static(self.has_soft):
                 self.soft.spread(self.ps.x[i], self.vol_of(i), self.eps_p[i])
         if ti.static(self.has_ff):
-            self.ff.advance_func(t, dt)     # after the sides have read the columns at t
+            # after the sides have read the columns at t
+            self.ff.advance_func(ag, self.damping_f[None], dt)
         if record:
             for p in range(self.n_probes):
                 q = self.probe_idx[p]

@@ -205,3 +205,36 @@ def test_given_free_field_sides_then_the_model_file_says_so_and_a_broken_side_is
     x = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 3.0], [1.0, 0.0], [1.0, 1.0], [1.0, 2.0]])
     with pytest.raises(ConfigError, match="left side column .* unbroken"):
         side_columns(x, 1.0)
+
+
+@pytest.mark.parametrize("base", ["rigid", "rock"])
+def test_given_a_free_field_column_alone_then_it_follows_the_exact_1d_column(cpu, base):
+    """The columns' own discretisation: 10 m of soil (Vs 150 m/s) under the Kobe record's Arias
+    window at 0.82 g, dp 1 m, surface velocity against the exact frequency-domain column
+    (measured 5.6e-4 on rock, 1.9e-2 on a rigid base, where the undamped column rings at
+    resonance, 2026-12-21)."""
+    from taichi_sph.free_field import FreeField
+    from taichi_sph.metrics import eta
+    from taichi_sph.motion import default_motion
+    from taichi_sph.reference.column_freq import solve_column_freq
+    mo = default_motion().scaled_to_pga(0.82)
+    mo = mo.window(*mo.significant_duration(0.05, 0.95))
+    dp, H, vs, rho = 1.0, 10.0, 150.0, 1900.0
+    n = int(H / dp) + 1
+    rock = base == "rock"
+    ff = FreeField([np.arange(n), np.arange(n)], np.full(n, rho * vs * vs), np.full(n, rho), dp,
+                   n, base_zs=2300.0 * 760.0 if rock else None)
+    dt = 0.2 * dp / vs
+    steps = int(mo.duration / dt)
+    tt = np.arange(steps + 1) * dt
+    ag = np.interp(tt, mo.t, mo.acc)
+    v = np.zeros(steps + 1)
+    for k in range(steps):
+        ff.advance(ag[k], 0.0, dt)
+        v[k + 1] = ff.surface_velocity()[0]
+    ex = solve_column_freq([H], [vs], [rho], [0.0], mo.t, mo.acc,
+                           base="elastic" if rock else "rigid", base_vs=760.0 if rock else None,
+                           base_density=2300.0 if rock else None,
+                           input="outcrop" if rock else "within", t_end=mo.duration)
+    e = eta(ex["t"], ex["surface_v_rel"], tt, v, t_end=tt[-1])
+    assert e <= (1e-2 if rock else 3e-2), e         # the side and far-field tolerances

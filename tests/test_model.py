@@ -198,7 +198,8 @@ def test_given_the_paper_slope_as_polygons_then_its_limit_equilibrium_matches_th
     assert a == pytest.approx(b, rel=1e-9)
 
 
-@pytest.mark.parametrize("name", ["slope_collapse", "embankment_two_layer", "cut_slope"])
+@pytest.mark.parametrize("name", ["slope_collapse", "embankment_two_layer", "cut_slope",
+                                  "slope_on_rock"])
 def test_given_a_shipped_model_then_check_draws_it(tmp_path, name, capsys):
     from taichi_sph import cli
     png = tmp_path / f"{name}.png"

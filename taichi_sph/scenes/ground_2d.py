@@ -370,8 +370,10 @@ def run(cfg: Ground2DConfig, opts: RunOptions) -> dict:
     info = _backend.init(opts.arch, opts.threads, opts.precision)
     out = Path(opts.out)
     n = len(lattice(cfg, site.height)[0])
-    config_json = json.dumps({"scene": cfg.to_dict(), "run": opts.to_dict(),
-                              "motion": motion.summary()}, default=str)
+    config = {"scene": cfg.to_dict(), "run": opts.to_dict(), "motion": motion.summary()}
+    if site.profile is not None:
+        config["profile"] = site.profile.to_dict()
+    config_json = json.dumps(config, default=str)
     attrs = contract_attrs(scene=SCENE, method=cfg.method, dp=cfg.dp, kh=cfg.kh, dim=2, backend=info,
                            n_particles=n, n_steps=0, dt=0.0, wall_time_s=0.0, compile_time_s=0.0,
                            config_json=config_json)

@@ -250,7 +250,8 @@ def check(model: mdl.Model, png: Path, dp: float | None = None) -> Path:
     roller = ((st.flags & FLAG_ROLLER_X) != 0) & ~fixed
     ax.plot(st.x[fixed, 0], st.x[fixed, 1], "s", ms=2, color="k",
             label="rigid base" if st.dashpot is None else "compliant base (dashpots)")
-    ax.plot(st.x[roller, 0], st.x[roller, 1], "|", ms=4, color="C3", label="rollers")
+    ax.plot(st.x[roller, 0], st.x[roller, 1], "|", ms=4, color="C3",
+            label="free-field sides" if st.free_field else "rollers")
     for name, i in st.probes.items():
         ax.plot(st.x[i, 0], st.x[i, 1], "*", ms=10, color="gold", mec="k")
         ax.annotate(name, st.x[i], textcoords="offset points", xytext=(4, 6), fontsize=8)
