@@ -25,6 +25,9 @@ Parts (``--part``, comma-separated):
   rock (Vs 760 m/s, rho 2300 kg/m3, nu 0.3) as a compliant base with the record as outcrop
   motion, with rollers or free-field sides: the crest displacement, and the far field 2 m from
   the left side against the exact 1D column of that side, at dp 1 and 0.5 m.
+- ``farfield``: the slope with elastic materials on rock, free-field sides or rollers, its
+  foundation as shipped or 30 m longer on the left: eta of the surface velocity 2 m from each
+  side against the exact 1D column of that side, at dp 1 and 0.5 m.
 - ``cost``: the slope's step time at dp 0.5 m with free-field sides (rigid and compliant base)
   against rollers, A/B in one process (best of 5 x 400 steps each, alternating).
 
@@ -387,6 +390,56 @@ def part_level(out: Path, dps):
                                         "mid_peak", "n", "steps", "run_s"])
 
 
+def part_farfield(out: Path, dps, extra=(0.0, 30.0)):
+    """The main job's slope with elastic materials on rock (outcrop input), free-field sides or
+    rollers, the foundation as it is or ``extra`` m longer on the left: eta of the surface
+    velocity 2 m from each side (the toe side on the 6 m foundation, the crest side on the 18 m
+    column) against the exact 1D column of that side."""
+    import dataclasses
+    from taichi_sph import model as mdl
+    from taichi_sph.config import RunOptions
+    from taichi_sph.metrics import eta
+    from taichi_sph.reference.column_freq import solve_column_freq
+    from taichi_sph.scenes import model_2d
+    from taichi_sph.scenes import slope_collapse as sc
+    base = mdl.load(ROOT / "models" / "slope_collapse.toml")
+    mats = tuple(dataclasses.replace(mt, model="elastic", softening="none", cohesion=0.0,
+                                     phi=0.0, cohesion_residual=None, phi_residual=None)
+                 for mt in base.materials)
+    f, sl = base.material("foundation"), base.material("slope")
+    columns = {"toe side": ([6.0], [f.vs], [f.density]),
+               "crest side": ([12.0, 6.0], [sl.vs, f.vs], [sl.density, f.density])}
+    rows = []
+    for dp in dps:
+        for L in extra:
+            regs = tuple(dataclasses.replace(r, polygon=tuple(
+                (x + L if x > 0.0 else x, y) for x, y in r.polygon)) for r in base.regions)
+            x_right = max(x for r in regs for x, _ in r.polygon)
+            for sides in ("free-field", "roller"):
+                m = dataclasses.replace(
+                    base, dp=dp, sides=sides, base="compliant", base_input="outcrop",
+                    materials=mats, regions=regs, **ROCK,
+                    probes=(mdl.Probe("toe side", 2.0, 6.0),
+                            mdl.Probe("crest side", x_right - 2.0, 18.0)))
+                cfg = m.slope_config(render=False)
+                mo = sc.shaking_motion(cfg)
+                res = sc.simulate(cfg, RunOptions(progress=False),
+                                  structure=model_2d.structure(m, cfg), motion=mo)
+                row = dict(dp=dp, extra_m=L, sides=sides)
+                for name, (H, vs, rho) in columns.items():
+                    ex = solve_column_freq(H, vs, rho, [0.0] * len(H), mo.t, mo.acc,
+                                           base="elastic", base_vs=ROCK["base_vs"],
+                                           base_density=ROCK["base_density"], input="outcrop",
+                                           t_end=mo.duration)
+                    p = res["probes"][name]
+                    row[name.replace(" ", "_")] = eta(ex["t"], ex["surface_v_rel"], p["t"],
+                                                      p["v"][:, 0], t_end=mo.duration)
+                rows.append(row)
+                print(f"far field dp {dp:g}, foundation +{L:g} m, {sides} sides: eta toe side "
+                      f"{row['toe_side']:.3g}, crest side {row['crest_side']:.3g}", flush=True)
+    write_csv(out / "farfield.csv", rows, ["dp", "extra_m", "sides", "toe_side", "crest_side"])
+
+
 def part_cost(out: Path, dp: float, steps: int = 400, repeats: int = 5):
     """Step time of the main job's slope (model file, dp) with free-field sides against rollers
     (and with a compliant base), in one process, alternating: the time of ``steps`` shaking
@@ -437,7 +490,7 @@ def part_cost(out: Path, dp: float, steps: int = 400, repeats: int = 5):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--part", default="reflection,eta,stability,level,slope")
+    p.add_argument("--part", default="reflection,eta,stability,level,slope,farfield,cost")
     p.add_argument("--dp", default=None, help="spacings (default: 1,0.5,0.25 for reflection, "
                                               "1,0.5 for eta)")
     p.add_argument("--threads", type=int, default=None)
@@ -459,6 +512,8 @@ def main(argv=None):
         part_level(out, given or [1.0, 0.5])
     if "slope" in parts:
         part_slope(out, given or [1.0, 0.5])
+    if "farfield" in parts:
+        part_farfield(out, given or [1.0, 0.5])
     if "cost" in parts:
         part_cost(out, (given or [0.5])[0])
     return 0
