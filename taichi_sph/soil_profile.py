@@ -11,6 +11,8 @@ A profile lists its layers from the surface down, and the base beneath them::
     density = 2000.0      # kg/m3
     poisson = 0.40        # optional, default 0.40 (the paper's value for all layers)
     damping = 0.0         # optional damping ratio, default 0
+    cohesion = 20e3       # optional Mohr-Coulomb strength, Pa and deg, both or neither (the
+    phi = 30.0            #   2D ground reads them; the linear soil column refuses them)
     top = 0.0             # optional explicit depths (m, down from the surface);
     bottom = 10.0         #   checked against the thicknesses: no gap, no overlap
 
@@ -55,7 +57,8 @@ DEFAULT_POISSON = 0.40
 BASE_TYPES = ("rigid", "elastic")
 
 _TOP_KEYS = ("name", "layers", "base")
-_LAYER_KEYS = ("name", "thickness", "vs", "density", "poisson", "damping", "top", "bottom")
+_LAYER_KEYS = ("name", "thickness", "vs", "density", "poisson", "damping", "top", "bottom",
+               "cohesion", "phi")
 _BASE_KEYS = ("type", "vs", "density", "damping", "poisson")
 # depths closer than this (relative to the profile depth) are the same depth
 _DEPTH_RTOL = 1e-9
@@ -102,7 +105,10 @@ class Layer:
 
     thickness : m;  vs : shear-wave velocity, m/s;  density : kg/m³;
     poisson : Poisson's ratio ν in (0, 0.5);  damping : damping ratio in [0, 1);
-    name : an optional label.
+    name : an optional label;  cohesion : Pa, phi : deg, the layer's Mohr-Coulomb strength
+    (optional, both or neither; read by the 2D ground with ``material = "mohr-coulomb"``, which
+    otherwise gives every layer its own configured strength; the linear soil column refuses
+    them).
     """
 
     thickness: float
@@ -111,6 +117,8 @@ class Layer:
     poisson: float = DEFAULT_POISSON
     damping: float = 0.0
     name: str = ""
+    cohesion: float | None = None
+    phi: float | None = None
 
     def __post_init__(self):
         w = f"layer {self.name!r}: " if self.name else "layer: "
@@ -284,6 +292,8 @@ class SoilProfile:
                  "poisson": layer.poisson, "damping": layer.damping}
             if layer.name:
                 d["name"] = layer.name
+            if layer.cohesion is not None:
+                d.update(cohesion=layer.cohesion, phi=layer.phi)
             layers.append(d)
         base = {"type": self.base.type}
         if self.base.type == "elastic":
@@ -331,8 +341,19 @@ def _layer_from_dict(d, i: int, src: str):
     name = d.get("name", "")
     if not isinstance(name, str):
         raise ConfigError(f"{where}name must be a string, got {name!r}")
+    strength = {}
+    if ("cohesion" in d) != ("phi" in d):
+        given, other = ("cohesion", "phi") if "cohesion" in d else ("phi", "cohesion")
+        raise ConfigError(f"{where}{given} is given without {other}: a layer's strength needs "
+                          f"both")
+    if "cohesion" in d:
+        strength["cohesion"] = _check_real(d["cohesion"], where + "cohesion", lo=0.0,
+                                           lo_open=False)
+        strength["phi"] = _check_real(d["phi"], where + "phi", lo=0.0, lo_open=False, hi=90.0)
+        if strength["cohesion"] == 0.0 and strength["phi"] == 0.0:
+            raise ConfigError(f"{where}cohesion and phi are both 0: the layer has no strength")
     layer = Layer(thickness=thickness, vs=values["vs"], density=values["density"],
-                  poisson=poisson, damping=damping, name=name)
+                  poisson=poisson, damping=damping, name=name, **strength)
     return layer, top, bottom
 
 

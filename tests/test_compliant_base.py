@@ -238,3 +238,38 @@ def test_given_a_free_field_column_alone_then_it_follows_the_exact_1d_column(cpu
                            input="outcrop" if rock else "within", t_end=mo.duration)
     e = eta(ex["t"], ex["surface_v_rel"], tt, v, t_end=tt[-1])
     assert e <= (1e-2 if rock else 3e-2), e         # the side and far-field tolerances
+
+
+def test_given_layers_with_their_own_strength_then_each_row_takes_its_layer_and_the_column_refuses(
+        cpu, tmp_path):
+    """A weak upper layer (c 20 kPa, phi 30 deg) over a strong one (c 500 kPa, phi 40 deg), 1 s of
+    a 3 Hz, 0.4 g sine at the base: the upper layer yields, the lower stays elastic; the 1D soil
+    column (linear) refuses a profile with strengths."""
+    from taichi_sph.motion import GroundMotion
+    from taichi_sph.config import Ground2DConfig, RunOptions, SoilColumnConfig
+    from taichi_sph.materials.material_set import MaterialSet
+    from taichi_sph.scenes import ground_2d as g
+    from taichi_sph.scenes.soil_column_1d import load_inputs
+    body = SMALL.replace("poisson = 0.35\n[[", "poisson = 0.35\ncohesion = 20e3\nphi = 30.0\n[[", 1)
+    body = body.replace("poisson = 0.35\n[base]", "poisson = 0.35\ncohesion = 500e3\nphi = 40.0\n"
+                        "[base]") % "rigid"
+    prof = write(tmp_path / "p.toml", body)
+    cfg = Ground2DConfig(dp=1.0, width=6.0, profile=prof, t_end=1.0, frame_dt=0.5)
+    t = np.arange(0.0, 1.0, 0.005)
+    sine = GroundMotion(0.4 * 9.80665 * np.sin(2 * np.pi * 3.0 * t), 0.005)
+    site = g.load_site(cfg)
+    assert g.layer_strengths(cfg, site) == [(20e3, 30.0), (500e3, 40.0)]
+    m = g.build(cfg, sine, site)
+    assert isinstance(m["solver"].mat, MaterialSet)
+    ids = m["ps"].material.to_numpy()[:m["n"]]
+    y = m["x"][:, 1]
+    assert (ids[y > 5.5] == 0).all() and (ids[y < 4.5] == 1).all()
+    res = g.simulate(cfg, RunOptions(progress=False), site=site, motion=sine)
+    ep = res["frames"][-1][1]["plastic_strain"]
+    x0 = res["x0"]
+    assert ep[x0[:, 1] > 5.5].max() > 0.0 and ep[x0[:, 1] < 4.5].max() == 0.0
+    with pytest.raises(ConfigError, match=r"layers\[1\] has a strength"):
+        load_inputs(SoilColumnConfig(profile=prof, dp=1.0))
+    one = body.replace("phi = 30.0\n", "", 1)
+    with pytest.raises(ConfigError, match=r"layers\[1\]\.cohesion is given without phi"):
+        g.load_site(Ground2DConfig(dp=1.0, profile=write(tmp_path / "q.toml", one)))

@@ -87,6 +87,15 @@ def load_site(cfg: Ground2DConfig) -> Site:
     return Site(H, pr, dashpot)
 
 
+def layer_strengths(cfg: Ground2DConfig, site: Site) -> list:
+    """(cohesion [Pa], phi [deg]) per layer of a Mohr-Coulomb ground: a profile layer's own
+    strength where it gives one, else the configuration's (one entry without a profile)."""
+    if site.profile is None:
+        return [(cfg.cohesion, cfg.phi)]
+    return [(ly.cohesion, ly.phi) if ly.cohesion is not None else (cfg.cohesion, cfg.phi)
+            for ly in site.profile.layers]
+
+
 def lattice(cfg: Ground2DConfig, height: float | None = None):
     height = cfg.height if height is None else height
     nx = int(round(cfg.width / cfg.dp)) + 1
@@ -163,10 +172,21 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
     grid = NeighbourGrid(2, n, [-pad, -pad], [cfg.width + pad, height + pad], h, dp=cfg.dp)
     grid.build(ps.x)
     ops = Operators(ps, grid, cfg.method, weights=False)     # Solid2D builds its own A_i
+    mat_id = np.zeros(n, np.int32)
     if cfg.material == "elastic":
         mat = LinearElastic()
     else:
-        mat = MohrCoulomb(cfg.cohesion, cfg.phi, decomposition="plane_strain")
+        strengths = layer_strengths(cfg, site)
+        if len(set(strengths)) == 1:
+            mat = MohrCoulomb(*strengths[0], decomposition="plane_strain")
+        else:                       # layers of their own strength: looked up by layer index
+            from ..materials.material_set import MaterialSet
+            mat = MaterialSet([MohrCoulomb(c, phi, decomposition="plane_strain")
+                               for c, phi in strengths])
+            mat_id = np.asarray(site.profile.layer_index_at(
+                np.clip(height - x[:, 1], 0.0, height)), np.int32)
+        if mat_id.any():
+            ps.material.from_numpy(mat_id)
     dt_cfl = stable_dt(cfg.dp, vp, cfg.cfl)
     dt, rec_every = step_plan(dt_cfl, motion.dt)
     t_end = cfg.t_end if cfg.t_end is not None else motion.duration

@@ -104,6 +104,11 @@ def load_inputs(cfg: SoilColumnConfig, profile=None, motion=None) -> ColumnInput
                                  cfg.motion_dt)
     if cfg.pga is not None:
         motion = motion.scaled_to_pga(cfg.pga)
+    for k, ly in enumerate(profile.layers, 1):
+        if ly.cohesion is not None:
+            raise ConfigError(f"profile layers[{k}] has a strength (cohesion, phi): the soil "
+                              f"column is linear elastic; strengths are for the 2D ground "
+                              f"(scenes/ground_2d.py --profile)")
     base = profile.base
     if cfg.input == "outcrop" and base.type != "elastic":
         raise ConfigError("--input outcrop needs an elastic base (profile [base] type = "
