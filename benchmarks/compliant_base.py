@@ -166,6 +166,9 @@ def part_reflection(out: Path, dps):
             if method == "cspm" and kh == 2.5 and form == "auto":
                 ax.plot(r["t"], r["v_abs"], lw=0.9, label=f"compliant, dp {dp:g} m (R {r['R']:.3f})")
     rig = pulse_reflection(dps[0], 2.5, "cspm", work=out, base="rigid")
+    rig["form"] = "rigid base"
+    rows.append(rig)
+    print(f"reflection dp {dps[0]:g} kh 2.5 cspm, rigid base: R = {rig['R']:.4f}", flush=True)
     ax.plot(rig["t"], rig["v_abs"], lw=0.8, ls="--", color="0.5", label=f"rigid base, dp {dps[0]:g} m")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("surface v_x, absolute [m/s]")
