@@ -1,4 +1,5 @@
-"""Model files: a 2D earth structure described in TOML (regions of materials on a rigid base).
+"""Model files: a 2D earth structure described in TOML (regions of materials on a rigid or a
+compliant base, between roller or free-field sides).
 
 ``taichi-sph run MODEL.toml`` runs one, ``taichi-sph check MODEL.toml`` validates it and draws it,
 ``taichi-sph fos|yield-acc MODEL.toml`` take it too. The format (every key, its unit and default)
@@ -10,8 +11,10 @@ Geometry: each ``[[region]]`` is a simple polygon (x, y in m, at least three ver
 self-intersecting); regions may touch (share edges) but not overlap. The particles fill the
 regions on the ``dp`` lattice anchored at the lower-left corner of their bounding box; a lattice
 point on an edge shared by two regions belongs to the region listed first. The lowest lattice row
-is the rigid base (it moves with the input), the particles on the box's left and right columns are
-rollers (horizontal velocity = the base's). Polygons are handled with shapely (GEOS): validity
+is the base (rigid: it moves with the input; compliant: the dashpot row of an elastic half-space
+once the section has settled), the particles on the box's left and right columns are rollers
+(horizontal velocity = the base's) or, with free-field sides, coupled to a free-field column once
+the section has settled. Polygons are handled with shapely (GEOS): validity
 with the reason and the point where it fails, overlaps with their area and a point inside both,
 lattice membership and the vertical extent of the ground over each column (for the geostatic
 start), all exact predicates that hand-written point-in-polygon code would have to reproduce.

@@ -1,8 +1,9 @@
 """A 2D earth structure from a model file (:mod:`taichi_sph.model`), shaken like the paper's
 slope: geostatic start under each column's overburden, ``settle`` s of gravity with strong
 damping, the record over its Arias window (or whole), ``after`` s more; the lowest row is the
-rigid base, the box's side columns are rollers, every other boundary particle is found by the
-crack capture and is stress-free. The solver and the output are the slope scene's
+base (rigid, or a compliant base's dashpot row from the start of the shaking), the box's side
+columns are rollers (or coupled to free-field columns from the start of the shaking), every
+other boundary particle is found by the crack capture and is stress-free. The solver and the output are the slope scene's
 (:mod:`taichi_sph.scenes.slope_collapse`): OUT/NAME.h5 (+ XDMF), NAME.mp4, NAME_t4s/t8s.png,
 NAME_PROBE.png for the first probe, summary.json.
 
