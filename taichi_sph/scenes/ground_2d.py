@@ -7,6 +7,14 @@ the top row stress-free, viscous damping -c v (c = 0.2 1/s), geostatic initial s
 is the surface particle at mid-width (the paper's Point B). The frames' ``displacement`` is the integral of the velocity
 relative to the base (the particles themselves stay on their lattice).
 
+Sites (``profile``, ``input``): a soil-profile TOML (the soil column's format) makes the ground
+horizontally layered (its depth the profile's, each lattice row its layer's, an interface row
+the harmonic mean of G, the overburden integrated layer by layer; a layer's own ``cohesion`` and
+``phi`` through a material set). Its ``[base]`` is rigid (``input = within``: the record is the
+base's motion) or elastic: with ``input = outcrop`` the bottom row becomes the Lysmer-Kuhlemeyer
+dashpot row (``solid2d.Solid2D.assign_boundary_stress``), the frame moves with the outcrop, and
+the run is compared with the exact 1D column (``eta_exact``) when elastic and undamped.
+
 Boundaries (``boundary``). ``mirror`` (default): image particles within one support beyond each
 roller side, copied every step from the real particle they mirror (``solid2d.wall_ghosts``):
 the antisymmetric image (horizontal velocity and shear stress even, vertical velocity and normal
