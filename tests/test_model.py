@@ -402,3 +402,15 @@ def test_given_a_compliant_base_then_the_structure_settles_on_it_rigid_and_then_
     v = s2.ps.v.to_numpy()
     assert np.abs(v[bottom, 0]).max() > 1e-5
     assert np.isfinite(v).all()
+
+
+def test_given_free_field_sides_on_a_broken_side_column_then_the_structure_is_refused(tmp_path):
+    """A notch in the left side (no particle at x = 0 between y = 5 and 6 m): one error naming
+    the file and the side, before anything is built."""
+    from taichi_sph.scenes import model_2d
+    text = GOOD.replace("[[0.0, 4.0], [20.0, 4.0], [20.0, 8.0], [0.0, 8.0]]",
+                        "[[0.0, 4.0], [20.0, 4.0], [20.0, 8.0], [0.0, 8.0], [0.0, 6.5], "
+                        "[2.0, 6.5], [2.0, 4.5], [0.0, 4.5]]")
+    m = mdl.load(_write(tmp_path, text.replace("[output]", '[sides]\ntype = "free-field"\n\n[output]')))
+    with pytest.raises(ConfigError, match=r"m\.toml: free-field sides: the left side column"):
+        model_2d.structure(m, m.slope_config())

@@ -57,6 +57,15 @@ def structure(model: mdl.Model, cfg):
     probes = {}
     for p in model.probes:
         probes[p.name] = int(np.argmin(np.hypot(x[:, 0] - p.x, x[:, 1] - p.y)))
+    if model.sides == "free-field":                # each side one unbroken column (checked now,
+        from ..free_field import side_columns      # before anything is written)
+        try:
+            cols = side_columns(x, cfg.dp)
+        except ConfigError as e:
+            raise ConfigError(f"{model.source}: {e}") from None
+        if min(len(c) for c in cols) < 3:
+            raise ConfigError(f"{model.source}: [sides] free-field needs at least 3 particles in "
+                              f"each side column at dp = {cfg.dp:g} m")
     if not probes:                                 # the top of the structure
         top = np.flatnonzero(x[:, 1] == y1)
         probes["top"] = int(top[np.argmin(np.abs(x[top, 0] - 0.5 * (x0 + x1)))])
