@@ -74,7 +74,6 @@ class FreeField:
         self.m.from_numpy(m.astype(dtype))
         self.Gh.from_numpy(Gh.astype(dtype))
         self.node.from_numpy(node)
-        self.n_nodes = int(sum(heights))
 
     @ti.func
     def tau_at(self, s, k):
@@ -129,7 +128,8 @@ class FreeField:
 
 def side_columns(x: np.ndarray, dp: float):
     """The particle indices of the leftmost and rightmost lattice columns, bottom up, for
-    :class:`FreeField`; each must be one unbroken column standing on the base row."""
+    :class:`FreeField`; each must be one unbroken column of at least 3 particles standing on
+    the base row."""
     out = []
     e = 1e-6 * dp
     y0 = x[:, 1].min()
@@ -141,5 +141,8 @@ def side_columns(x: np.ndarray, dp: float):
             raise ConfigError(f"free-field sides: the {where} side column (x = {xs:g} m) must "
                               f"stand on the base and be unbroken (rows dp apart from y = "
                               f"{y0:g} m up)")
+        if len(idx) < 3:
+            raise ConfigError(f"free-field sides: the {where} side column (x = {xs:g} m) has "
+                              f"{len(idx)} particles at dp = {dp:g} m; it needs at least 3")
         out.append(idx)
     return out

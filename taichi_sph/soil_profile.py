@@ -68,6 +68,11 @@ def _is_real(x) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
+def _vp(vs: float, nu: float) -> float:
+    """P-wave velocity from Vs and Poisson's ratio, m/s."""
+    return vs * math.sqrt(2.0 * (1.0 - nu) / (1.0 - 2.0 * nu))
+
+
 def _show(value) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
@@ -150,8 +155,7 @@ class Layer:
     @property
     def vp(self) -> float:
         """P-wave velocity Vp = Vs √(2(1 − ν)/(1 − 2ν)), m/s."""
-        nu = self.poisson
-        return self.vs * math.sqrt(2.0 * (1.0 - nu) / (1.0 - 2.0 * nu))
+        return _vp(self.vs, self.poisson)
 
 
 @dataclass(frozen=True)
@@ -196,10 +200,7 @@ class Base:
     @property
     def vp(self) -> float | None:
         """P-wave velocity of an elastic base, m/s; None for a rigid one."""
-        if self.type == "rigid":
-            return None
-        nu = self.poisson
-        return self.vs * math.sqrt(2.0 * (1.0 - nu) / (1.0 - 2.0 * nu))
+        return None if self.type == "rigid" else _vp(self.vs, self.poisson)
 
 
 @dataclass(frozen=True)

@@ -394,10 +394,7 @@ class Solid2D:
         force that holds it at rest under the current stress and gravity (the reaction a rigid
         base gives it). The difference form carries it in sigma0 instead; nothing to do."""
         if self.dashpot and self.momentum == "symmetric":
-            self._current_lists()
-            self._pass1(0.0, False, False, False)
-            if self.n_ghost:
-                self._ghost_stress()
+            self._static_pass()
             self._hold_base()
 
     @ti.kernel
@@ -634,11 +631,16 @@ class Solid2D:
         """Constant forces that make the current stress an exact discrete equilibrium with
         gravity (no input) on particles with |psi| h > threshold (see :meth:`_equilibrate`).
         Returns how many particles got one."""
+        self._static_pass()
+        return int(self._equilibrate(threshold))
+
+    def _static_pass(self):
+        """P and the boundary values of the current stress (pass 1 without a stress increment),
+        for what reads the stress forces outside a step."""
         self._current_lists()
         self._pass1(0.0, False, False, False)
         if self.n_ghost:
             self._ghost_stress()
-        return int(self._equilibrate(threshold))
 
     @ti.kernel
     def _equilibrate(self, threshold: float) -> ti.i32:
@@ -955,8 +957,7 @@ class Solid2D:
         if not self.has_ff:
             from .errors import ConfigError
             raise ConfigError("release_sides needs a solver built with free_field=FreeField")
-        self._current_lists()
-        self._pass1(0.0, False, False, False)
+        self._static_pass()
         self._release_sides()
 
     @ti.kernel
@@ -1127,7 +1128,13 @@ def stable_dt(dp: float, cp_max: float, cfl: float) -> float:
 
 def geostatic_stress(depth: np.ndarray, rho: np.ndarray, nu: np.ndarray, g: float = 9.80665):
     """sigma_v = -rho g depth, sigma_h = sigma_zz = K0 sigma_v, K0 = nu / (1 - nu), as (N,3,3)."""
-    sv = -np.asarray(rho) * g * np.maximum(np.asarray(depth), 0.0)
+    return k0_stress(-np.asarray(rho) * g * np.maximum(np.asarray(depth), 0.0), nu)
+
+
+def k0_stress(sv: np.ndarray, nu: np.ndarray):
+    """The at-rest stress of a vertical stress ``sv`` [Pa, compression negative]: sigma_h =
+    sigma_zz = K0 sigma_v, K0 = nu / (1 - nu), as (N,3,3)."""
+    sv = np.asarray(sv)
     k0 = np.asarray(nu) / (1.0 - np.asarray(nu))
     s = np.zeros((len(sv), 3, 3))
     s[:, 1, 1] = sv

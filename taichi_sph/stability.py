@@ -104,7 +104,7 @@ def _model_case(model, cfg, over, materials):
     from .scenes import model_2d
     m = model.with_materials(materials)
     c = dataclasses.replace(cfg, **over)
-    return c, dataclasses.replace(model_2d.structure(m, c), dashpot=None, free_field=False)
+    return c, dataclasses.replace(model_2d.structure(m, c), dashpot=None, sides=None)
 
 
 def run_reduced(cfg, opts, F: float, t_end: float, model=None):

@@ -129,15 +129,10 @@ def properties(cfg: Ground2DConfig, site: Site, y: np.ndarray) -> dict:
     pr = site.profile
     rows = column_lattice(pr, cfg.dp)
     j = np.clip(np.rint(y / cfg.dp).astype(int), 0, rows["n"] - 1)
-    nu_l = np.array([ly.poisson for ly in pr.layers])
-    nu_rows = nu_l[np.asarray(pr.layer_index_at(rows["depth"]))].copy()
-    tol = 1e-9 * pr.depth
-    for k, zi in enumerate(pr.bottoms[:-1]):
-        nu_rows[np.abs(rows["depth"] - zi) <= tol] = 0.5 * (nu_l[k] + nu_l[k + 1])
     z = np.concatenate(([0.0], pr.bottoms))
     over = np.concatenate(([0.0], np.cumsum([ly.density * ly.thickness for ly in pr.layers])))
     sv = -cfg.gravity * np.interp(np.clip(depth, 0.0, pr.depth), z, over)
-    return dict(rho=rows["rho"][j], G=rows["G"][j], nu=nu_rows[j], sv=sv)
+    return dict(rho=rows["rho"][j], G=rows["G"][j], nu=rows["nu"][j], sv=sv)
 
 
 def build(cfg: Ground2DConfig, motion, site: Site | None = None):
@@ -145,7 +140,7 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
     from ..particles import FLAG_DASHPOT, FLAG_FIXED, FLAG_ROLLER_Y, FLAG_STRESS_FREE, ParticleState
-    from ..solid2d import Solid2D, dispersion_beta, geostatic_stress, stable_dt, wall_ghosts
+    from ..solid2d import Solid2D, dispersion_beta, k0_stress, stable_dt, wall_ghosts
 
     site = site or load_site(cfg)
     height = site.height
@@ -210,15 +205,7 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
                      base_dashpot=site.dashpot)
     balance = None
     if cfg.geostatic:
-        if site.profile is None:
-            s0 = geostatic_stress(height - x[:, 1], np.full(n, cfg.density),
-                                  np.full(n, cfg.nu), cfg.gravity)
-        else:
-            k0 = pp["nu"] / (1.0 - pp["nu"])
-            s0 = np.zeros((n, 3, 3))
-            s0[:, 1, 1] = pp["sv"]
-            s0[:, 0, 0] = s0[:, 2, 2] = k0 * pp["sv"]
-        solver.set_stress(s0)
+        solver.set_stress(k0_stress(pp["sv"], pp["nu"]))
         solver.hold_base()             # the symmetric form's at-rest base traction (dashpots)
         if cfg.balance == "on":
             solver.equilibrate(-1.0)   # every particle (interior ones get ~0, see tests)

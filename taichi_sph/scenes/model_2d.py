@@ -57,15 +57,13 @@ def structure(model: mdl.Model, cfg):
     probes = {}
     for p in model.probes:
         probes[p.name] = int(np.argmin(np.hypot(x[:, 0] - p.x, x[:, 1] - p.y)))
+    sides = None
     if model.sides == "free-field":                # each side one unbroken column (checked now,
         from ..free_field import side_columns      # before anything is written)
         try:
-            cols = side_columns(x, cfg.dp)
+            sides = side_columns(x, cfg.dp)
         except ConfigError as e:
             raise ConfigError(f"{model.source}: {e}") from None
-        if min(len(c) for c in cols) < 3:
-            raise ConfigError(f"{model.source}: [sides] free-field needs at least 3 particles in "
-                              f"each side column at dp = {cfg.dp:g} m")
     if not probes:                                 # the top of the structure
         top = np.flatnonzero(x[:, 1] == y1)
         probes["top"] = int(top[np.argmin(np.abs(x[top, 0] - 0.5 * (x0 + x1)))])
@@ -76,7 +74,7 @@ def structure(model: mdl.Model, cfg):
                      vp=max(m["vp"] for m in el), probes=probes, lo=[x0 - pad, y0 - pad],
                      hi=[x1 + pad, y1 + 0.5 * (y1 - y0) + pad],
                      law=lambda grid: law(model, cfg, grid), region=region,
-                     dashpot=dashpot_of(model), free_field=model.sides == "free-field")
+                     dashpot=dashpot_of(model), sides=sides)
 
 
 def dashpot_of(model: mdl.Model):
@@ -84,8 +82,8 @@ def dashpot_of(model: mdl.Model):
     (a rigid base; a compliant one under within input is the same: the motion is the base's)."""
     if model.base != "compliant" or model.base_input != "outcrop":
         return None
-    nu = model.base_poisson
-    vp = model.base_vs * math.sqrt(2.0 * (1.0 - nu) / (1.0 - 2.0 * nu))
+    from ..materials import lame_from_vs
+    vp = lame_from_vs(model.base_vs, model.base_density, model.base_poisson)["vp"]
     return (model.base_density * model.base_vs, model.base_density * vp)
 
 
@@ -261,7 +259,7 @@ def check(model: mdl.Model, png: Path, dp: float | None = None) -> Path:
     ax.plot(st.x[fixed, 0], st.x[fixed, 1], "s", ms=2, color="k",
             label="rigid base" if st.dashpot is None else "compliant base (dashpots)")
     ax.plot(st.x[roller, 0], st.x[roller, 1], "|", ms=4, color="C3",
-            label="free-field sides" if st.free_field else "rollers")
+            label="free-field sides" if st.sides is not None else "rollers")
     for name, i in st.probes.items():
         ax.plot(st.x[i, 0], st.x[i, 1], "*", ms=10, color="gold", mec="k")
         ax.annotate(name, st.x[i], textcoords="offset points", xytext=(4, 6), fontsize=8)

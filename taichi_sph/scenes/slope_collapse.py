@@ -82,9 +82,10 @@ class Structure:
     #: (Z_s, Z_p) [Pa s/m] of a compliant base under outcrop input: the fixed bottom row
     #: settles as a rigid base and becomes the dashpot row when the shaking starts
     dashpot: tuple | None = None
-    #: free-field columns at the two sides (the side rollers hold the settling, then the
-    #: columns take over when the shaking starts)
-    free_field: bool = False
+    #: free-field columns at the two sides: the particle indices of each side column, bottom
+    #: up (``free_field.side_columns``; None: rollers). The rollers hold the settling, then
+    #: the columns take over when the shaking starts
+    sides: tuple | None = None
 
 
 def slope_structure(cfg: SlopeConfig) -> Structure:
@@ -157,11 +158,10 @@ def build(cfg: SlopeConfig, motion, uniform_constants: bool = True, structure=No
 
 def free_field_of(st: Structure, cfg: SlopeConfig, n: int):
     """The structure's free-field columns (taichi_sph.free_field), or None."""
-    if not st.free_field:
+    if st.sides is None:
         return None
-    from ..free_field import FreeField, side_columns
-    sides = side_columns(st.x, cfg.dp)
-    return FreeField(sides, st.G, st.rho, cfg.dp, n,
+    from ..free_field import FreeField
+    return FreeField(st.sides, st.G, st.rho, cfg.dp, n,
                      base_zs=None if st.dashpot is None else st.dashpot[0])
 
 

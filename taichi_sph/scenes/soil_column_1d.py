@@ -162,7 +162,8 @@ def rayleigh_coefficients(profile):
 
 
 def column_lattice(profile, dp: float) -> dict:
-    """Particle positions (x up from the base) and per-particle rho, G, Vs, Rayleigh a, b."""
+    """Particle positions (x up from the base) and per-particle rho, G, nu, Vs, Rayleigh a, b
+    (an interface node: harmonic mean of G, mean of rho, nu, a and b)."""
     H = profile.depth
     n_int = H / dp
     if abs(n_int - round(n_int)) > 1e-6 * max(1.0, n_int) or round(n_int) < 2:
@@ -175,8 +176,10 @@ def column_lattice(profile, dp: float) -> dict:
     ra, rb, f1 = rayleigh_coefficients(profile)
     G_l = np.array([ly.shear_modulus for ly in profile.layers])
     rho_l = np.array([ly.density for ly in profile.layers])
+    nu_l = np.array([ly.poisson for ly in profile.layers])
     idx = np.asarray(profile.layer_index_at(depth))
     rho, G, a, b = rho_l[idx].copy(), G_l[idx].copy(), ra[idx].copy(), rb[idx].copy()
+    nu = nu_l[idx].copy()
     interfaces = profile.bottoms[:-1]
     on_iface = np.zeros(n, bool)
     tol = 1e-9 * H
@@ -185,10 +188,11 @@ def column_lattice(profile, dp: float) -> dict:
         on_iface |= hit
         G[hit] = 2.0 / (1.0 / G_l[k] + 1.0 / G_l[k + 1])     # harmonic: consistent strain
         rho[hit] = 0.5 * (rho_l[k] + rho_l[k + 1])             # half the mass from each side
+        nu[hit] = 0.5 * (nu_l[k] + nu_l[k + 1])
         a[hit] = 0.5 * (ra[k] + ra[k + 1])
         b[hit] = 0.5 * (rb[k] + rb[k + 1])
-    return dict(x=x, depth=depth, rho=rho, G=G, vs=np.sqrt(G / rho), ray_a=a, ray_b=b, f1=f1,
-                on_interface=on_iface, n=n)
+    return dict(x=x, depth=depth, rho=rho, G=G, nu=nu, vs=np.sqrt(G / rho), ray_a=a, ray_b=b,
+                f1=f1, on_interface=on_iface, n=n)
 
 
 def input_tables(inputs: ColumnInputs, dt: float, n_steps: int) -> dict:
