@@ -11,6 +11,9 @@
                                               (factor of safety by strength reduction -> OUT/fos.json)
     taichi-sph yield-acc slope_collapse [scene flags] [--lower 0 --upper 1 --tol 0.01]
                                               (pseudo-static yield acceleration -> OUT/yield_acc.json)
+    taichi-sph sweep SWEEP.toml [--retry-failed] [--address tcp://HOST:8786] [--workers N] [--list]
+                                              (records x intensities x soil samples on a Dask
+                                               cluster -> DIR/results.parquet, fragility, report)
 """
 import argparse
 import importlib
@@ -70,10 +73,13 @@ def main(argv=None) -> int:
         return cli_main(_render, rest)
     if cmd == "fields":
         return cli_main(_fields, rest)
+    if cmd == "sweep":
+        from . import sweep
+        return sweep.main(rest)
     if cmd in ("fos", "yield-acc"):
         from . import stability
         return cli_main(stability.fos_main if cmd == "fos" else stability.yield_acc_main, rest)
-    print(f"error: unknown command {cmd!r}; use run, render, fields, fos or yield-acc",
+    print(f"error: unknown command {cmd!r}; use run, check, render, fields, fos, yield-acc or sweep",
           file=sys.stderr)
     return 2
 
