@@ -168,7 +168,7 @@ def load(path) -> Sweep:
         data = tomllib.loads(p.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ConfigError(f"{src}: not valid TOML: {e}") from None
-    return from_dict(data, src, p.parent)
+    return from_dict(data, src, p.parent.resolve())
 
 
 def from_dict(data: dict, src="<sweep>", base: Path | None = None) -> Sweep:
@@ -540,8 +540,10 @@ def run_one(spec: dict, run_dir, threads: int | None = None) -> dict:
 
 # ------------------------------------------------------------------------------ the sweep
 
-def _client(sw: Sweep, address=None, workers=None):
+def _client(sw: Sweep, address=None, workers=None, scheduler_file=None):
     from dask.distributed import Client, LocalCluster
+    if scheduler_file:
+        return Client(scheduler_file=str(scheduler_file), timeout="30s"), None
     address = sw.address if address is None else address
     if address:
         return Client(address, timeout="30s"), None
@@ -582,7 +584,7 @@ def write_table(df, out: Path) -> list[Path]:
 
 
 def run_sweep(sw: Sweep, *, retry_failed=False, progress=True, address=None, workers=None,
-              log=print) -> dict:
+              scheduler_file=None, log=print) -> dict:
     """Run every unfinished run of ``sw`` on the cluster, then write the table, the fragility
     fits and the report. Returns dict(ran, skipped, failed, table, paths, stopped)."""
     from .runner import stop_on_signals, stop_requested
@@ -608,7 +610,11 @@ def run_sweep(sw: Sweep, *, retry_failed=False, progress=True, address=None, wor
     if pending:
         from dask.distributed import as_completed
         from tqdm import tqdm
-        client, cluster = _client(sw, address, workers)
+        try:
+            client, cluster = _client(sw, address, workers, scheduler_file)
+        except OSError as e:
+            where = scheduler_file or address or sw.address
+            raise ConfigError(f"cannot reach the Dask scheduler at {where}: {e}") from None
         try:
             nw = len(client.scheduler_info()["workers"])
             log(f"  on {'a local cluster' if cluster is not None else client.scheduler.address}"
@@ -627,6 +633,10 @@ def run_sweep(sw: Sweep, *, retry_failed=False, progress=True, address=None, wor
                         continue
                     for f in ac.next_batch(block=False):
                         row = f.result()
+                        mine = runs_dir / row["key"] / "result.json"
+                        if not mine.is_file():      # a worker without this file system
+                            mine.parent.mkdir(parents=True, exist_ok=True)
+                            _write_json(mine, row)
                         if row["status"] != "ok":
                             bar.write(f"  run {row['key']} ({row['record']}, {row['level']} "
                                       f"{row['level_value']:g}) failed: {row['error']}")
@@ -667,6 +677,9 @@ def main(argv=None) -> int:
                        help="run the failed runs again (finished ones are always skipped)")
         p.add_argument("--address", default=None,
                        help="a running scheduler, e.g. tcp://host:8786 (default: the file's)")
+        p.add_argument("--scheduler-file", default=None,
+                       help="the JSON file a running scheduler wrote (dask scheduler "
+                            "--scheduler-file, dask-jobqueue, dask-mpi)")
         p.add_argument("--workers", type=int, default=None,
                        help="local cluster size (default: the file's [cluster].workers)")
         p.add_argument("--no-progress", action="store_true")
@@ -681,7 +694,7 @@ def main(argv=None) -> int:
                       f"  sample={s['sample_id']}")
             return 0
         r = run_sweep(sw, retry_failed=a.retry_failed, progress=not a.no_progress,
-                      address=a.address, workers=a.workers)
+                      address=a.address, workers=a.workers, scheduler_file=a.scheduler_file)
         print(f"{r['n_runs']} runs: {r['ran']} run now ({r['wall_s']:.1f} s), {r['skipped']} "
               f"skipped (finished before), {r['failed']} failed")
         for pth in r["paths"]:

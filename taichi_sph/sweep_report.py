@@ -44,6 +44,11 @@ def _loglog_floor(v):
     return np.where(v > FLOOR_M, v, FLOOR_M)
 
 
+def _legend(ax, **kw):
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
+
+
 def report(df, frag: dict, out: Path, title="sweep") -> list[Path]:
     """``out/report.png`` (fragility vs PGA and Arias, IDA per record, SPH vs Newmark) and
     ``out/report.html`` (the figure, the fits and the results table)."""
@@ -77,7 +82,7 @@ def report(df, frag: dict, out: Path, title="sweep") -> list[Path]:
         ax.set_title(f"Fragility (lognormal MLE) against {label.split(' [')[0]}; dots: runs "
                      f"exceeding at each value (size ~ count)", fontsize=8)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, loc="upper left")
+        _legend(ax, fontsize=7, loc="upper left")
     ax = axes[1, 0]
     if not d.empty:
         for k, (rec, g) in enumerate(d.groupby("record", sort=True)):
@@ -92,7 +97,7 @@ def report(df, frag: dict, out: Path, title="sweep") -> list[Path]:
     ax.set_title(f"IDA: displacement against PGA per record (below {FLOOR_M:g} m drawn at it)",
                  fontsize=8)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=6, ncol=2)
+    _legend(ax, fontsize=6, ncol=2)
     ax = axes[1, 1]
     if not d.empty:
         est = [("newmark_rigid_m", "rigid-block Newmark", "o")] + \
@@ -117,7 +122,7 @@ def report(df, frag: dict, out: Path, title="sweep") -> list[Path]:
     ax.set_ylabel("SPH displacement [m]")
     ax.set_title(f"SPH against Newmark (zeros drawn at {FLOOR_M:g} m)", fontsize=8)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
+    _legend(ax, fontsize=7)
     n_fail = int((df["status"] != "ok").sum())
     fig.suptitle(f"{title}: {len(df)} runs, {len(d)} ok, {n_fail} failed", fontsize=11)
     fig.tight_layout()
