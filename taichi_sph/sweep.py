@@ -487,6 +487,15 @@ def _row_from_summary(spec, sm) -> dict:
     return out
 
 
+def run_target(spec: dict, measures: dict) -> dict:
+    """The model (or scene configuration) the run executes: the spec's, scaled to its target
+    PGA (with ``scale`` levels: the record's own PGA times the factor)."""
+    target = dict(spec["target"])
+    target["pga"] = spec["level_value"] if spec["level"] == "pga" else \
+        measures["record_pga_g"] * spec["level_value"]
+    return target
+
+
 def run_one(spec: dict, run_dir, threads: int | None = None) -> dict:
     """Run one spec into ``run_dir`` (emptied first) and return its table row (also written
     to ``run_dir/result.json``). Never raises for a failed run: the row says why."""
@@ -516,13 +525,14 @@ def run_one(spec: dict, run_dir, threads: int | None = None) -> dict:
             row.update(_record_measures(spec))
             opts = RunOptions(threads=threads, precision=spec["precision"], out=str(run_dir),
                               progress=False)
+            target = run_target(spec, row)
             if spec["kind"] == "model":
                 from .scenes import model_2d
-                res = model_2d.run(model_2d.model_from_dict(spec["target"]), opts)
+                res = model_2d.run(model_2d.model_from_dict(target), opts)
             else:
                 from .config import SlopeConfig
                 from .scenes import slope_collapse as sc
-                res = sc.run(SlopeConfig(**spec["target"]), opts)
+                res = sc.run(SlopeConfig(**target), opts)
             if res.get("stopped") is not None:
                 raise TaichiSPHError("the run was stopped")
             row.update(_row_from_summary(spec, res["summary"]))

@@ -422,3 +422,24 @@ def test_sigterm_stops_the_sweep_and_a_second_start_goes_on(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "1 run now" in r.stdout and "1 skipped" in r.stdout
     assert len(pd.read_parquet(tmp_path / "out" / "results.parquet")) == 2
+
+
+@needs_suite
+def test_scale_levels_and_the_scene_with_samples(tmp_path):
+    """scale = [...] scales each record by the factor (its own PGA times it); a sweep of the
+    slope scene samples its strength and keeps the residual's ratio to the peak."""
+    text = f'scene = "slope_collapse"\nrecords = [{json.dumps(str(RECORDS[0]))}]\nunits = "g"\n' \
+           'scale = [0.5, 2.0]\n[overrides]\ndp = 2.0\n[samples]\nn = 2\n' \
+           'cohesion = { dist = "uniform", low = 40e3, high = 80e3 }\n[output]\ndir = "out"\n'
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    specs = swp.expand(swp.load(p))
+    assert len(specs) == 4 and {s["level"] for s in specs} == {"scale"}
+    for s in specs:
+        c = s["target"]["cohesion"]
+        assert 40e3 <= c <= 80e3 and s["target"]["dp"] == 2.0
+        assert s["target"]["cohesion_residual"] == pytest.approx(c * 30e3 / 60e3)
+        m = swp._record_measures(s)
+        t = swp.run_target(s, m)
+        assert t["pga"] == pytest.approx(m["record_pga_g"] * s["level_value"])
+        assert m["pga_g"] == pytest.approx(t["pga"], rel=1e-9)
