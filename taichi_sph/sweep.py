@@ -559,8 +559,13 @@ def _client(sw: Sweep, address=None, workers=None, scheduler_file=None):
         return Client(address, timeout="30s"), None
     import logging
     cluster = LocalCluster(n_workers=workers or sw.workers, threads_per_worker=sw.threads_per_worker,
-                           processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+                           processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
     return Client(cluster), cluster
+
+
+def _has_dashboard():
+    import importlib.util
+    return importlib.util.find_spec("bokeh") is not None
 
 
 COLUMNS_FIRST = ("key", "record", "level", "level_value", "scale_factor", "sample_id", "status",
@@ -628,7 +633,8 @@ def run_sweep(sw: Sweep, *, retry_failed=False, progress=True, address=None, wor
         try:
             nw = len(client.scheduler_info()["workers"])
             log(f"  on {'a local cluster' if cluster is not None else client.scheduler.address}"
-                f" of {nw} worker(s)")
+                f" of {nw} worker(s)" + (f"; dashboard {client.dashboard_link}"
+                                         if _has_dashboard() else ""))
             futs = [client.submit(run_one, s, str(runs_dir / s["key"]),
                                   key=f"sph-run-{s['key']}", pure=False) for s in pending]
             bar = tqdm(total=len(futs), desc="runs", unit="run", disable=not progress)
