@@ -250,6 +250,10 @@ class Ground2DConfig(_Config):
     elastic; input: ``within`` (the motion is the base's own: a rigid base) or ``outcrop``
     (the motion of a rock outcrop, entering through the Lysmer-Kuhlemeyer dashpots of the
     profile's elastic base; see ``solid2d.Solid2D.assign_boundary_stress``).
+    sides (with boundary ``paper``): ``roller`` (the side columns' vertical velocity held, the
+    paper's choice) or ``free-field`` (each side column coupled to a 1D free-field column of the
+    same layers on the same base, ``taichi_sph.free_field``). With boundary ``paper`` the run
+    also records probes ``L`` and ``R`` on the surface 2 m inside each side.
     """
     method: str = "cspm"
     dp: float = 0.5
@@ -284,6 +288,7 @@ class Ground2DConfig(_Config):
     dispersion_plastic: str = "auto"
     profile: str | None = None
     input: str = "within"
+    sides: str = "roller"
 
     def __post_init__(self):
         _choice("method", self.method, METHODS)
@@ -291,6 +296,11 @@ class Ground2DConfig(_Config):
         _in_range("kh", self.kh, 1.0, 4.0)
         _optional_text("profile", self.profile)
         _choice("input", self.input, INPUTS)
+        _choice("sides", self.sides, ("roller", "free-field"))
+        if self.sides == "free-field" and self.boundary == "mirror":
+            raise ConfigError("sides = 'free-field' needs boundary = 'paper': the mirror "
+                              "ground's sides are the images of a laterally repeating ground, "
+                              "which is already its own free field")
         if self.input == "outcrop" and self.profile is None:
             raise ConfigError("input = 'outcrop' needs a compliant base: give a profile whose "
                               "[base] is type = 'elastic' (with vs and density); the ground "

@@ -76,11 +76,13 @@ def report(df, frag: dict, out: Path, title="sweep") -> list[Path]:
                 ax.plot([], [], color=f"C{k}", label=f"D > {c['threshold_m']:g} m: no fit, "
                                                      f"{c['status']} ({c['n_exceeded']}/{c['n']})")
         ax.set_xscale("log")
+        ax.margins(x=0.08)
         ax.set_ylim(-0.03, 1.03)
         ax.set_xlabel(label)
         ax.set_ylabel("P(displacement > threshold)")
-        ax.set_title(f"Fragility (lognormal MLE) against {label.split(' [')[0]}; dots: runs "
-                     f"exceeding at each value (size ~ count)", fontsize=8)
+        ax.set_title(f"Fragility against {label.split(' [')[0]} (lognormal, maximum "
+                     f"likelihood)\ndots: fraction of the runs at that value exceeding "
+                     f"(size ~ runs)", fontsize=8)
         ax.grid(alpha=0.3, which="both")
         _legend(ax, fontsize=7, loc="upper left")
     ax = axes[1, 0]

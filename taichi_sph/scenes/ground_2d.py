@@ -152,12 +152,18 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
     top = x[:, 1] > height - eps
     side = (x[:, 0] < eps) | (x[:, 0] > cfg.width - eps)
     flags[top] |= FLAG_STRESS_FREE
-    flags[side] |= FLAG_ROLLER_Y
+    ff_sides = cfg.sides == "free-field"
+    if not ff_sides:                # free-field sides: coupled to their columns instead
+        flags[side] |= FLAG_ROLLER_Y
     if site.dashpot is None:
         flags[bottom] = FLAG_FIXED
     else:                           # the corners keep their roller (v_y = 0 at a mirror side)
         flags[bottom] = FLAG_DASHPOT | (flags[bottom] & FLAG_ROLLER_Y)
     probe_b = int(np.argmin(np.abs(x[:, 0] - cfg.width / 2) + np.where(top, 0.0, 1e9)))
+    probes = {"B": probe_b}
+    if cfg.boundary == "paper":     # the surface 2 m inside each side: is the far field free?
+        for name, xs in (("L", 2.0), ("R", cfg.width - 2.0)):
+            probes[name] = int(np.argmin(np.abs(x[:, 0] - xs) + np.where(top, 0.0, 1e9)))
     ghosts = None
     if cfg.boundary == "mirror":      # images beyond both roller sides, after the real particles
         xg, ghosts = wall_ghosts(x, [(0, 0.0), (0, cfg.width)], cfg.kh * cfg.dp)
@@ -190,6 +196,11 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
                 np.clip(height - x[:, 1], 0.0, height)), np.int32)
         if mat_id.any():
             ps.material.from_numpy(mat_id)
+    free_field = None
+    if ff_sides:
+        from ..free_field import FreeField, side_columns
+        free_field = FreeField(side_columns(x, cfg.dp), G, pp["rho"], cfg.dp, n,
+                               base_zs=None if site.dashpot is None else site.dashpot[0])
     dt_cfl = stable_dt(cfg.dp, vp, cfg.cfl)
     dt, rec_every = step_plan(dt_cfl, motion.dt)
     t_end = cfg.t_end if cfg.t_end is not None else motion.duration
@@ -197,12 +208,12 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
     solver = Solid2D(ps, grid, ops, mat, G=G, lam=lam,
                      damping=cfg.damping, gravity=cfg.gravity, av_alpha=cfg.viscosity_alpha,
                      av_beta=cfg.viscosity_beta, motion_acc=motion.acc, motion_dt=motion.dt,
-                     dp=cfg.dp, probes={"B": probe_b}, record_every=rec_every,
+                     dp=cfg.dp, probes=probes, record_every=rec_every,
                      n_records=n_steps // rec_every + 1, ghosts=ghosts,
                      momentum=momentum_of(cfg), lap_alpha=laplacian_of(cfg),
                      dispersion_beta=dispersion_beta(cfg.kh) if dispersion_of(cfg) else 0.0,
                      hyper_alpha=hyper_of(cfg), dispersion_gate=not dispersion_plastic_of(cfg),
-                     base_dashpot=site.dashpot)
+                     base_dashpot=site.dashpot, free_field=free_field)
     balance = None
     if cfg.geostatic:
         solver.set_stress(k0_stress(pp["sv"], pp["nu"]))
@@ -210,9 +221,11 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
         if cfg.balance == "on":
             solver.equilibrate(-1.0)   # every particle (interior ones get ~0, see tests)
             balance = balance_forces(solver.f_eq.to_numpy()[:n_real], x[:n_real], cfg)
+    if ff_sides:                       # the side columns' at-rest reaction, then the coupling
+        solver.release_sides()
     solver.remember_x0()
     return dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x[:n_real], dt=dt, n_steps=n_steps,
-                rec_every=rec_every, probe_b=probe_b, t_end=t_end, n=n_real, vp=vp,
+                rec_every=rec_every, probe_b=probe_b, probes=probes, t_end=t_end, n=n_real, vp=vp,
                 balance=balance, site=site)
 
 
@@ -277,7 +290,8 @@ def scheme_of(cfg: Ground2DConfig) -> str:
     """One line naming the discretisation a configuration runs (printed by the scene)."""
     from ..solid2d import dispersion_beta
     parts = [cfg.method.upper(), f"kh {cfg.kh:g}", f"{momentum_of(cfg)} form",
-             f"{cfg.boundary} sides"]
+             "free-field sides (truncated supports)" if cfg.sides == "free-field"
+             else f"{cfg.boundary} sides"]
     if dispersion_of(cfg):
         where = "all particles" if cfg.material == "elastic" or dispersion_plastic_of(cfg) \
             else "unyielded particles"
@@ -333,9 +347,9 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     prog.close()
     nrec = n_steps // m["rec_every"] + 1
     tp = np.arange(nrec) * dt * m["rec_every"]
-    probes = {"B": dict(t=tp, v=solver.rec_v.to_numpy()[:nrec, 0].astype(float),
-                        a=solver.rec_a.to_numpy()[:nrec, 0].astype(float),
-                        x=m["x"][m["probe_b"]].tolist())}
+    rv, ra = solver.rec_v.to_numpy(), solver.rec_a.to_numpy()
+    probes = {name: dict(t=tp, v=rv[:nrec, k].astype(float), a=ra[:nrec, k].astype(float),
+                         x=m["x"][i].tolist()) for k, (name, i) in enumerate(m["probes"].items())}
     return dict(frames=frames, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall,
                 compile_s=compile_s, n_particles=m["n"], motion=motion, x0=m["x"],
                 balance=m["balance"], site=m["site"])
@@ -398,8 +412,8 @@ def run(cfg: Ground2DConfig, opts: RunOptions) -> dict:
         fields["plastic_strain"] = ((), np.float64)
     with RunWriter(out / f"{SCENE}.h5", SCENE, attrs, n, 2, frame_fields=fields) as w:
         res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion, site=site)
-        p = res["probes"]["B"]
-        w.write_probe("B", p["t"], p["v"], a=p["a"], x=p["x"])
+        for name, p in res["probes"].items():
+            w.write_probe(name, p["t"], p["v"], a=p["a"], x=p["x"])
         w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
                     compile_time_s=res["compile_s"], base=base_of(site), input=cfg.input,
                     height=site.height)
@@ -473,6 +487,9 @@ def parser():
     p.add_argument("--frame-dt", type=float, default=d.frame_dt)
     p.add_argument("--viscosity", type=float, default=d.viscosity_alpha, help="artificial viscosity alpha")
     p.add_argument("--boundary", default=d.boundary, help="mirror (image particles) or paper")
+    p.add_argument("--sides", default=d.sides,
+                   help="roller (default) or free-field (with --boundary paper): side columns "
+                        "coupled to 1D free-field columns of the same layers and base")
     p.add_argument("--momentum", default=d.momentum, help="auto, difference or symmetric")
     p.add_argument("--laplacian", type=float, default=d.laplacian_alpha,
                    help="Laplacian viscosity alpha, nu = alpha c h (default: 0.01 with mirror, 0 with paper)")
