@@ -9,7 +9,10 @@ The format is in the README's "Ensembles" section; :func:`load` checks every key
 Why Dask's distributed scheduler and not a process pool: the same sweep runs on a laptop (a
 ``LocalCluster`` of worker processes) and on a cluster (``[cluster] address``, or workers
 started by dask-jobqueue), a worker process that dies mid-run has its task rescheduled on
-another worker, and the dashboard and ``as_completed`` give the progress for free.
+another worker, and the dashboard and ``as_completed`` give the progress for free. The table
+is a pandas DataFrame written by pyarrow: Parquet keeps each column's type and missing values
+and opens in one call from pandas, polars, R's arrow or DuckDB; the CSV beside it is for a
+spreadsheet.
 
 Runs and their files. Each run is keyed by the SHA-256 of its full configuration (the model or
 scene settings after the overrides and the sample, the record's content hash, the target
