@@ -601,6 +601,18 @@ def write_table(df, out: Path) -> list[Path]:
     return [pq, csv]
 
 
+def _lost_row(spec, e) -> dict:
+    """The row of a run whose task never returned: its worker died on every try (the
+    scheduler's ``distributed.scheduler.allowed-failures``, 3 by default)."""
+    row = dict(key=spec["key"], record=spec["record"]["name"],
+               record_file=spec["record"]["path"], level=spec["level"],
+               level_value=spec["level_value"], sample_id=spec["sample_id"], status="failed",
+               error=f"the worker running it died on every try ({type(e).__name__}: {e})")
+    for k, v in (spec["sample"] or {}).items():
+        row[f"sample_{k}"] = v
+    return row
+
+
 def run_sweep(sw: Sweep, *, retry_failed=False, progress=True, address=None, workers=None,
               scheduler_file=None, log=print) -> dict:
     """Run every unfinished run of ``sw`` on the cluster, then write the table, the fragility
@@ -640,6 +652,7 @@ def run_sweep(sw: Sweep, *, retry_failed=False, progress=True, address=None, wor
                                          if _has_dashboard() else ""))
             futs = [client.submit(run_one, s, str(runs_dir / s["key"]),
                                   key=f"sph-run-{s['key']}", pure=False) for s in pending]
+            by_key = {f"sph-run-{s['key']}": s for s in pending}
             bar = tqdm(total=len(futs), desc="runs", unit="run", disable=not progress)
             with stop_on_signals():
                 ac = as_completed(futs)
@@ -651,7 +664,10 @@ def run_sweep(sw: Sweep, *, retry_failed=False, progress=True, address=None, wor
                         time.sleep(0.2)
                         continue
                     for f in ac.next_batch(block=False):
-                        row = f.result()
+                        try:
+                            row = f.result()
+                        except Exception as e:      # noqa: BLE001 - e.g. KilledWorker
+                            row = _lost_row(by_key[f.key], e)
                         mine = runs_dir / row["key"] / "result.json"
                         if not mine.is_file():      # a worker without this file system
                             mine.parent.mkdir(parents=True, exist_ok=True)
