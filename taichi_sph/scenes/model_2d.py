@@ -154,14 +154,29 @@ def lem_section(model: mdl.Model, gravity=9.80665):
     return lem.polygon_section(surface(model), regions, base_y=min(ys))
 
 
+_KY_CACHE: dict = {}
+
+
+def _yield_acceleration(model: mdl.Model, gravity: float, direction: int) -> float:
+    """Bishop's k_y of the section (peak strength), computed once per section and process: the
+    circular search takes seconds to tens of seconds, and every run of an ensemble on the same
+    section (other records, other intensities) asks for the same number."""
+    from ..reference import limit_equilibrium as lem
+    key = json.dumps([[dataclasses.asdict(m) for m in model.materials],
+                      [dataclasses.asdict(r) for r in model.regions], gravity, direction],
+                     sort_keys=True, default=str)
+    if key not in _KY_CACHE:
+        _KY_CACHE[key] = float(lem.yield_acceleration(lem_section(model, gravity),
+                                                      method="bishop", direction=direction)["ky_g"])
+    return _KY_CACHE[key]
+
+
 def newmark_estimates(model: mdl.Model, cfg, motion) -> dict:
     """Rigid-block Newmark and the Jibson (2007) median for this record, with the
     limit-equilibrium k_y of the model (simplified Bishop, peak strength)."""
-    from ..reference import limit_equilibrium as lem
     from ..reference import newmark as nm
     s = downslope(model)
-    ky = lem.yield_acceleration(lem_section(model, cfg.gravity), method="bishop",
-                                direction=s)["ky_g"]
+    ky = _yield_acceleration(model, cfg.gravity, s)
     acc_g = np.asarray(motion.acc) / nm.G
     pad = np.concatenate([acc_g, np.zeros(int(10.0 / motion.dt))])
     im = nm.intensity_measures(acc_g, motion.dt)
