@@ -18,6 +18,7 @@ window), then ``t_after`` seconds more.
 """
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import sys
@@ -478,17 +479,29 @@ def run(cfg: SlopeConfig, opts: RunOptions, *, structure=None, name=SCENE, title
     return res
 
 
+@functools.lru_cache(maxsize=64)
+def _bishop_ky(length, foundation_height, toe_x, face_angle, slope_height, cohesion, phi,
+               density, gravity):
+    """Bishop's k_y of the slope (peak strength), once per section and process (an ensemble's
+    runs on one section all ask for it; the circular search takes seconds)."""
+    from ..reference import limit_equilibrium as lem
+    from ..stability import lem_section
+    cfg = SlopeConfig(length=length, foundation_height=foundation_height, toe_x=toe_x,
+                      face_angle=face_angle, slope_height=slope_height, cohesion=cohesion,
+                      phi=phi, density=density, gravity=gravity)
+    return lem.yield_acceleration(lem_section(cfg), method="bishop")["ky_g"]
+
+
 def newmark_estimates(cfg: SlopeConfig, motion, ky_g=None) -> dict:
     """Rigid-block Newmark (downslope = -x) and the Jibson (2007) and Bray & Travasarou (2007)
     medians for this run's input motion, with k_y given (``ky_g`` or ``cfg.ky_g``) or from the
     limit-equilibrium reference (simplified Bishop, peak strength)."""
     from ..reference import newmark as nm
-    from ..stability import lem_section
     src = "given"
     ky = ky_g if ky_g is not None else cfg.ky_g
     if ky is None:
-        from ..reference import limit_equilibrium as lem
-        ky = lem.yield_acceleration(lem_section(cfg), method="bishop")["ky_g"]
+        ky = _bishop_ky(cfg.length, cfg.foundation_height, cfg.toe_x, cfg.face_angle,
+                        cfg.slope_height, cfg.cohesion, cfg.phi, cfg.density, cfg.gravity)
         src = "limit equilibrium (simplified Bishop, peak strength)"
     acc_g = np.asarray(motion.acc) / nm.G
     # the block comes to rest after the record: pad it with quiet
