@@ -2,7 +2,7 @@
 """Ensembles on Dask: the 10-record fragility sweep, and the throughput on 1 and 2 workers.
 
     python benchmarks/sweep_suite.py --part suite      # benchmarks/configs/sweep_suite.toml
-    python benchmarks/sweep_suite.py --part scaling    # 4 records x 2 PGAs on 1, then 2 workers
+    python benchmarks/sweep_suite.py --part scaling    # 4 records x 2 PGAs, dp 2 m, on 1 then 2 workers
 
 ``suite`` runs the sweep file (the main job's slope at dp 2 m, the Kobe record and the nine
 suite records at five PGAs) into renders/sweep_suite/ (results.parquet, fragility.json,
@@ -61,6 +61,7 @@ def scaling(args):
             [str(p) for p in sorted((ROOT.parent / "shared" / "motions" / "suite")
                                     .glob("*.csv"))[:args.records - 1]]
         data["pga"] = [0.4, 0.8]
+        data["overrides"] = dict(base.get("overrides", {}), dp=args.dp)
         data["cluster"] = dict(workers=workers, threads_per_worker=1)
         data["output"] = dict(dir=str(d), threshold_m=[0.05])
         sw = sweep.from_dict(data, str(SUITE_FILE), SUITE_FILE.parent)
@@ -79,6 +80,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--part", default="suite,scaling")
     p.add_argument("--records", type=int, default=4, help="records in the scaling sweep")
+    p.add_argument("--dp", type=float, default=2.0, help="spacing of the scaling sweep [m]")
     a = p.parse_args()
     for part in a.part.split(","):
         {"suite": suite, "scaling": scaling}[part](a)
