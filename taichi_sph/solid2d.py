@@ -68,6 +68,13 @@ from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD,
                         FLAG_ROLLER_Y, FLAG_STRESS_FREE)
 
 
+#: the energy accounting's terms [J per m out of plane] (``Solid2D.energy``): integrals over the
+#: accounting (W_*: work, D_*: dissipated, E_rad: radiated) and the body's energy now (E_*, KE*)
+ENERGY_TERMS = ("W_in", "E_rad", "D_damp", "D_visc", "D_plastic", "W_int", "W_corr", "W_bc",
+                "KE", "KE_end", "E_strain", "E_corr", "E_grav")
+_E = {k: i for i, k in enumerate(ENERGY_TERMS)}
+
+
 @ti.data_oriented
 class Solid2D:
     def __init__(self, ps, grid, ops, material, *, G, lam, lagrangian=False, jaumann=False,
@@ -78,7 +85,7 @@ class Solid2D:
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
                  ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True,
                  pair_lists=True, uniform_constants=True, open_packing=False, softening=None,
-                 base_dashpot=None, free_field=None):
+                 base_dashpot=None, free_field=None, energy=False):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -169,6 +176,15 @@ class Solid2D:
                                   f"got {material!r}")
             if self.open_packing:
                 raise ConfigError("open_packing and the nonlocal softening law cannot be combined")
+        # energy accounting (compile-time, off unless asked for): see energy()
+        self.energy_on = bool(energy)
+        if self.energy_on:
+            from .errors import ConfigError
+            why = ("free-field sides (their work is not accounted)" if self.has_ff else
+                   "artificial stress" if self.art_stress > 0.0 else
+                   "pair_lists=False" if not self.pair_lists else None)
+            if why:
+                raise ConfigError(f"the energy accounting does not cover {why}")
         from .kernels import w_np
         self.w_dp = float(w_np(self.dp, self.h, 2))   # W(dp) for the artificial-stress factor
         n = self.n
@@ -244,6 +260,13 @@ class Solid2D:
         self.disp2 = ti.field(float, shape=())
         self._need_bin = True
         self.n_bins = 0
+        ne = n if self.energy_on else 1
+        self.e_vprev = ti.Vector.field(2, float, shape=ne)   # v at the start of the step
+        self.e_aint = ti.Vector.field(2, float, shape=ne)    # stress + constant forces / m
+        self.e_acorr = ti.Vector.field(2, float, shape=ne)   # dispersion stiffness / m
+        self.e_avisc = ti.Vector.field(2, float, shape=ne)   # numerical viscosities / m
+        self.e_sum = ti.field(float, shape=len(ENERGY_TERMS))
+        self.e_vg = ti.field(float, shape=())                # the frame's velocity v_g
         self._setup_ghosts(ghosts)
         if grid.builds == 0:
             grid.build(ps.x)
@@ -757,6 +780,11 @@ class Solid2D:
             if ti.static(self.plastic):
                 self.eps_p[i] += ti.sqrt(2.0 / 3.0 * (deps_p * deps_p).sum())
                 self.yielded[i] = y_new
+                if ti.static(self.energy_on):
+                    if self._energy_counted(i):
+                        # sigma_mid : deps_p, so that sigma_mid : D dt = dW_e + this exactly
+                        self.e_sum[_E["D_plastic"]] += self.vol_of(i) * \
+                            (0.5 * (s + s_new) * deps_p).sum()
             self.sigma[i] = s_new
         self.finish_stress(i)
 
@@ -949,6 +977,233 @@ class Solid2D:
         self.acc[i] += (vn - v) / dt
         return vn
 
+    # ------------------------------------------------------------------ energy accounting
+    # (compiled only with energy=True: the step is the same code, to the bit, without it)
+    @ti.func
+    def _energy_counted(self, i):
+        """Whether particle i's stress is a strain of the body (not the dashpot row's assigned
+        half-space traction, not a free surface's assigned zero)."""
+        return (self.ps.flags[i] & FLAG_DASHPOT) == 0 and not self.is_free(i)
+
+    @ti.func
+    def _energy_split(self, i):
+        """Pass 2's acceleration of particle i, split (the same sums, see :meth:`_pass2`):
+        the stress and constant forces (div sigma / rho + g + f_eq), the dispersion
+        correction's stiffness, and the numerical viscosities (Laplacian, Monaghan, the
+        correction's grid-scale twin). The damping -c v and the frame's -a_g are left out."""
+        f = self.stress_self(i)
+        visc = ti.Vector.zero(float, 2)
+        xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.rho_of(i)
+        corr_u = ti.Vector.zero(float, 2)
+        corr_v = ti.Vector.zero(float, 2)
+        ui = ti.Vector.zero(float, 2)
+        gui = ti.Matrix.zero(float, 2, 2)
+        gvi = ti.Matrix.zero(float, 2, 2)
+        if ti.static(self.disp_beta > 0.0):
+            ui, gui = self.u[i], self.surface_grad(self.Gu[i], i)
+        if ti.static(self.hyper_alpha > 0.0):
+            gvi = self.surface_grad(self.Gv[i], i)
+        for k in range(self.grid.count[i]):
+            j = self.grid.nbr[i, k]
+            dwk = self.grid.dw[i, k]
+            f += self.stress_pair(i, j, dwk)
+            if ti.static(self.lap_alpha > 0.0):
+                xij = xi - self.ps.x[j]
+                nu = self.lap_alpha * self.h * 0.5 * (cpi + self.cp[j])
+                visc += 2.0 * nu * self.vol_of(j) * xij.dot(dwk) / \
+                    (xij.norm_sqr() + 0.01 * self.h * self.h) * (vi - self.ps.v[j])
+            if ti.static(self.av_alpha > 0.0):
+                xij = xi - self.ps.x[j]
+                vx = (vi - self.ps.v[j]).dot(xij)
+                if ti.static(not self.av_receding):
+                    vx = ti.min(vx, 0.0)
+                mu = self.h * vx / (xij.norm_sqr() + 0.01 * self.h * self.h)
+                cbar = 0.5 * (cpi + self.cp[j])
+                rbar = 0.5 * (rhoi + self.rho_of(j))
+                pi_ij = (-self.av_alpha * cbar * mu - self.av_beta * mu * ti.abs(mu)) / rbar
+                visc -= self.mass_of(j) * pi_ij * dwk
+            if ti.static(self.disp_beta > 0.0):
+                ldw = self.L[i] @ dwk
+                corr_u += self.compact_minus_wide(i, k, j, ldw, self.u[j] - ui,
+                                                  self.surface_grad(self.Gu[j], j) - gui)
+                if ti.static(self.hyper_alpha > 0.0):
+                    corr_v += self.compact_minus_wide(i, k, j, ldw, self.ps.v[j] - vi,
+                                                      self.surface_grad(self.Gv[j], j) - gvi)
+        corr = ti.Vector.zero(float, 2)
+        if ti.static(self.disp_beta > 0.0):
+            on = 1.0
+            if ti.static(self.plastic and self.disp_gate):
+                on = 1.0 - ti.cast(self.yielded[i] != 0, float)
+            if ti.static(self.dashpot):
+                if self.ps.flags[i] & FLAG_DASHPOT:
+                    corr_u -= (2.0 / self.dp) * ti.Vector([gui[0, 1], gui[1, 1]])
+                    corr_v -= (2.0 / self.dp) * ti.Vector([gvi[0, 1], gvi[1, 1]])
+            corr = on * self.disp_beta * self.G[i] / rhoi * corr_u
+        if ti.static(self.hyper_alpha > 0.0):
+            visc += self.hyper_alpha * self.h * cpi * corr_v
+        a_int = f / self.rho_of(i) + ti.Vector([0.0, -self.gravity]) + self.f_eq[i]
+        return a_int, corr, visc
+
+    @ti.kernel
+    def _energy_pre(self):
+        """Between the passes, where sigma, u and grad u belong to one time level: the body's
+        stored energies there, and what pass 2 will add to each velocity, split by kind."""
+        self.e_sum[_E["E_strain"]] = 0.0
+        self.e_sum[_E["E_corr"]] = 0.0
+        self.e_sum[_E["E_grav"]] = 0.0
+        for i in range(self.n_own):
+            a_int, corr, visc = self._energy_split(i)
+            self.e_vprev[i] = self.ps.v[i]
+            self.e_aint[i] = a_int
+            self.e_acorr[i] = corr
+            self.e_avisc[i] = visc
+            m = self.mass_of(i)
+            if self._energy_counted(i):
+                ds = self.sigma[i] - self.sigma0[i]
+                G, lam = self.G[i], self.lam[i]
+                tr = ds.trace()
+                self.e_sum[_E["E_strain"]] += self.vol_of(i) * (
+                    (ds * ds).sum() / (4.0 * G) - lam * tr * tr / (4.0 * G * (3.0 * lam + 2.0 * G)))
+            uy = 0.0
+            if ti.static(self.lagrangian):
+                uy = self.ps.x[i][1] - self.x0[i][1]
+            else:
+                uy = self.u[i][1]
+                if ti.static(self.disp_beta > 0.0):
+                    self.e_sum[_E["E_corr"]] -= 0.5 * m * corr.dot(self.u[i])
+            self.e_sum[_E["E_grav"]] += m * self.gravity * uy
+
+    @ti.kernel
+    def _energy_post(self, t: float, dt: float):
+        """After pass 2: the step's work of each kind on the mean absolute velocity
+        (v_old + v_new) / 2 + v_g,mid e_x, the base's input and radiated energy, and the
+        kinetic energy (see :meth:`energy`)."""
+        vg0 = self.e_vg[None]
+        vg1 = vg0 + dt * self.ground_acc(t)      # the frame's velocity, as pass 2 moved it
+        self.e_vg[None] = vg1
+        vgm = 0.5 * (vg0 + vg1)
+        c = self.damping_f[None]
+        self.e_sum[_E["KE"]] = 0.0
+        self.e_sum[_E["KE_end"]] = 0.0
+        for i in range(self.n_own):
+            m = self.mass_of(i)
+            vr0 = self.e_vprev[i]
+            v0 = vr0 + ti.Vector([vg0, 0.0])
+            v1 = self.ps.v[i] + ti.Vector([vg1, 0.0])
+            vb = 0.5 * (v0 + v1)
+            self.e_sum[_E["KE"]] += 0.5 * m * v0.dot(v1)
+            self.e_sum[_E["KE_end"]] += 0.5 * m * v1.dot(v1)
+            ai, ac, av = self.e_aint[i], self.e_acorr[i], self.e_avisc[i]
+            self.e_sum[_E["W_int"]] += dt * m * ai.dot(vb)
+            self.e_sum[_E["W_corr"]] += dt * m * ac.dot(vb)
+            self.e_sum[_E["D_visc"]] -= dt * m * av.dot(vb)
+            self.e_sum[_E["D_damp"]] += dt * m * c * vr0.dot(vb)
+            # the rest of the velocity change: constraints (a rigid base's input) and the
+            # symmetric form's implicit dashpots
+            abc = (v1 - v0) / dt - (ai + ac + av - c * vr0)
+            self.e_sum[_E["W_bc"]] += dt * m * abc.dot(vb)
+            if ti.static(self.dashpot):
+                if self.ps.flags[i] & FLAG_DASHPOT:
+                    self.e_sum[_E["W_in"]] += dt * self.dp * self.Zs * vgm * vb[0]
+                    self.e_sum[_E["E_rad"]] += dt * self.dp * (self.Zs * vb[0] * vb[0] +
+                                                               self.Zp * vb[1] * vb[1])
+
+    @ti.kernel
+    def _energy_ke(self, vg: float):
+        self.e_vg[None] = vg
+        self.e_sum[_E["KE"]] = 0.0
+        self.e_sum[_E["KE_end"]] = 0.0
+        for i in range(self.n_own):
+            va = self.ps.v[i] + ti.Vector([vg, 0.0])
+            self.e_sum[_E["KE"]] += 0.5 * self.mass_of(i) * va.dot(va)
+            self.e_sum[_E["KE_end"]] += 0.5 * self.mass_of(i) * va.dot(va)
+
+    def energy_reset(self, v_frame: float = 0.0):
+        """Start the energy accounting here (a solver built with ``energy=True``): the
+        integrals to zero, the frame's velocity ``v_frame`` [m/s] (the outcrop or base velocity
+        now; 0 at the start of the record), and the body's energy now as the reference (taken
+        at rest or between steps of a quiet state: between steps u is one step ahead of
+        sigma)."""
+        if not self.energy_on:
+            from .errors import ConfigError
+            raise ConfigError("energy_reset needs a solver built with energy=True")
+        self.e_sum.fill(0.0)
+        self._energy_pre()
+        self._energy_ke(float(v_frame))
+        self.e_start = self.energy()
+
+    def energy(self) -> dict:
+        """The energy account since :meth:`energy_reset` [J per m out of plane], absolute
+        velocities (v_abs = v + v_g e_x, v the solver's velocity relative to its frame, which
+        moves with the outcrop or base motion: v_g = sum of dt a_g(t) over the steps, exactly
+        as the steps move the frame).
+
+        The compliant base (y up, the dashpot row on the interface): the half-space below
+        carries the up-going (incident) wave v_in(t) = v_g(t) / 2 (the outcrop motion doubles
+        it) and whatever goes down; its traction on the body is (the 1D interface condition
+        per component, the at-rest part t0 = -sigma0 . n apart)
+
+            tau_x = Z_s (2 v_in - v_b,x) = Z_s (v_g - v_b,x) = -Z_s v_x  (v_x: relative),
+            tau_y = -Z_p v_b,y,
+
+        so the power per unit length of base the half-space delivers into the body is
+        tau . v_b = Z_s v_g v_b,x - (Z_s v_b,x^2 + Z_p v_b,y^2): the input work and the
+        radiated power. Summed over the dashpot particles (tributary length dp each, as each
+        carries the mass rho dp^2 of a dp-wide column), each step with the step's mean
+        absolute velocity v_b = (v_old + v_new) / 2 + v_g,mid e_x:
+
+            W_in  = sum_steps dt sum_base dp Z_s v_g,mid v_b,x,
+            E_rad = sum_steps dt sum_base dp (Z_s v_b,x^2 + Z_p v_b,y^2).
+
+        The body's energy, counted from the geostatic state:
+
+            E = KE + E_strain + E_corr,
+            KE = sum_i m_i / 2 v_abs,i^old . v_abs,i^new (the last step's; the leapfrog's
+                 conserved kinetic energy at the stress's time level; ``KE_end``: 1/2 m v^2
+                 at the step's end),
+            E_strain = sum_i V_i (1/2) ds : C^-1 : ds, ds = sigma_i - sigma0_i (3D isotropic
+                 compliance, sigma_zz carried), over the particles whose stress is a strain of
+                 the body (not the dashpot row, whose stress is the assigned traction, nor the
+                 stress-free surface),
+            E_corr = -sum_i m_i / 2 a_corr,i . u_i (the dispersion correction's stiffness
+                 a_corr = -K u / m, as a quadratic form; 0 without it).
+
+        The constant forces (gravity, the divergence of sigma0, the base's at-rest traction
+        and the balancing forces f_eq) cancel on every particle at a balanced geostatic start,
+        so they do no net work: the gravity potential ``E_grav`` = sum m g u_y (reported) is
+        given back by the at-rest forces and is not part of E. Dissipated:
+
+            D_damp = sum_steps dt sum_i m_i c v_i^old . v_abs,mid (the mass-proportional
+                 damping acts on the velocity relative to the frame),
+            D_visc = -sum_steps dt sum_i m_i a_visc,i . v_abs,mid (Laplacian and Monaghan
+                 viscosity, the correction's grid-scale viscosity),
+            D_plastic = sum_steps sum_i V_i sigma_mid : deps_p (Mohr-Coulomb materials).
+
+        The balance, ``residual`` = W_in - (E - E_start) - D - E_rad, with D = D_damp +
+        D_visc + D_plastic, is the discretisation's: the difference form is not energy-dual
+        to the strain rate at the base row and surface, the traction enters it through the
+        row's assigned stress rather than as tau dp, and the leapfrog's energy is exact only
+        for a symmetric stiffness. Its parts (``residual_*``, adding up to it): the stress
+        and base part W_in - E_rad - (W_int + W_bc) - dE_strain - D_plastic (W_int: the
+        stress and constant forces' work, W_bc: the constraints' and the symmetric form's
+        dashpots'), the correction's -W_corr - dE_corr, and the kinetic energy's time level
+        dKE_end - dKE (the work terms are exact for 1/2 m v^2 at the step ends)."""
+        a = self.e_sum.to_numpy()
+        d = {k: float(a[i]) for i, k in enumerate(ENERGY_TERMS)}
+        d["v_frame"] = float(self.e_vg[None])
+        d["E"] = d["KE"] + d["E_strain"] + d["E_corr"]
+        d["D"] = d["D_damp"] + d["D_visc"] + d["D_plastic"]
+        e0 = getattr(self, "e_start", None)
+        if e0 is not None:
+            dE = d["E"] - e0["E"]
+            d["dE"] = dE
+            d["residual"] = d["W_in"] - dE - d["D"] - d["E_rad"]
+            d["residual_stress"] = d["W_in"] - d["E_rad"] - d["W_int"] - d["W_bc"] - \
+                (d["E_strain"] - e0["E_strain"]) - d["D_plastic"]
+            d["residual_corr"] = -d["W_corr"] - (d["E_corr"] - e0["E_corr"])
+            d["residual_time"] = (d["KE_end"] - e0["KE_end"]) - (d["KE"] - e0["KE"])
+        return d
+
     def release_sides(self):
         """Turn the side columns' rollers into the free-field coupling (a solver built with
         ``free_field``): the horizontal reaction that held each side particle as a roller is
@@ -1000,9 +1255,13 @@ class Solid2D:
         self.step_count += 1
         rec = self.recording and self.step_count % self.record_every == 0 and \
             self.step_count // self.record_every < self.n_records
+        if self.energy_on:
+            self._energy_pre()
         d2 = self._pass2(self.t, dt, int(rec), self.step_count // self.record_every if rec else 0)
         if self.n_ghost:
             self._ghost_v()
+        if self.energy_on:
+            self._energy_post(self.t, dt)
         if self.lagrangian:
             # a pair within 2h now was within 2h + skin at the binning if nobody moved skin/2
             self._need_bin = d2 >= (0.45 * self.skin) ** 2

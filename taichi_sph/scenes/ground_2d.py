@@ -135,7 +135,9 @@ def properties(cfg: Ground2DConfig, site: Site, y: np.ndarray) -> dict:
     return dict(rho=rows["rho"][j], G=rows["G"][j], nu=rows["nu"][j], sv=sv)
 
 
-def build(cfg: Ground2DConfig, motion, site: Site | None = None):
+def build(cfg: Ground2DConfig, motion, site: Site | None = None, energy: bool = False):
+    """The solver and what a run needs; ``energy``: with the solver's energy accounting
+    (``solid2d.Solid2D.energy``, compiled only then)."""
     from ..materials import LinearElastic, MohrCoulomb
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
@@ -202,7 +204,7 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None):
                      momentum=momentum_of(cfg), lap_alpha=laplacian_of(cfg),
                      dispersion_beta=dispersion_beta(cfg.kh) if dispersion_of(cfg) else 0.0,
                      hyper_alpha=hyper_of(cfg), dispersion_gate=not dispersion_plastic_of(cfg),
-                     base_dashpot=site.dashpot)
+                     base_dashpot=site.dashpot, energy=energy)
     balance = None
     if cfg.geostatic:
         solver.set_stress(k0_stress(pp["sv"], pp["nu"]))
