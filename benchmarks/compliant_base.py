@@ -28,14 +28,20 @@ Parts (``--part``, comma-separated):
 - ``farfield``: the slope with elastic materials on rock, free-field sides or rollers, its
   foundation as shipped or 30 m longer on the left: eta of the surface velocity 2 m from each
   side against the exact 1D column of that side, at dp 1 and 0.5 m.
+- ``energy``: the energy account of the compliant base (``Solid2D.energy``, absolute
+  velocities): PROFILE, elastic, undamped, CSPM, the whole Kobe record and 20 s after as
+  outcrop motion, a 4 m wide strip of the laterally uniform ground (mirror sides; every term
+  per m2 of base, so any width gives the same): the input work W_in, the radiated energy
+  E_rad, the dissipated D (the correction's grid-scale viscosity), the body's energy E and the
+  residual W_in - dE - D - E_rad, against dp and kh (``--kh``, default 2.5,2.0,2.9).
 - ``cost``: the slope's step time at dp 0.5 m with free-field sides (rigid and compliant base)
   against rollers, A/B in one process (best of 5 x 400 steps each, alternating).
 
     python benchmarks/compliant_base.py [--part reflection,eta,stability] [--dp 1,0.5,0.25]
         [--threads 2]
 
-Writes ``OUT/compliant_base/{reflection,eta,stability}.csv`` and ``reflection.png``,
-``eta.png``.
+Writes ``OUT/compliant_base/{reflection,eta,stability,...,energy}.csv`` and ``reflection.png``,
+``eta.png``, ``energy.png`` (with ``energy_history.csv``, the finest run at the first kh).
 """
 import argparse
 import csv
@@ -254,6 +260,107 @@ def part_stability(out: Path, dp: float):
               f"{vlate:.3g} m/s (ratio {vlate / vmax:.3g}), finite {finite}", flush=True)
     write_csv(out / "stability.csv", rows, ["dp", "kh", "t_end", "v_max", "v_last5s", "ratio",
                                             "finite", "wall_s"])
+
+
+#: the energy account's terms in the table, J per m2 of base
+ENERGY_KEYS = ("W_in", "E_rad", "net_in", "D", "E_max", "dE", "residual", "rel_W_in", "rel_net",
+               "rel_E_max", "residual_stress", "residual_corr", "residual_time", "W_bc")
+
+
+def energy_run(dp: float, kh: float, t_end: float | None = None, width: float = 4.0,
+               sample: float = 0.05, profile: Path = PROFILE, motion=None) -> dict:
+    """One run of the energy account (backend already initialised): PROFILE's elastic,
+    undamped layers on their compliant base, the Kobe record (or ``motion``) as outcrop motion,
+    CSPM at ``kh``. Every term per m2 of base (divided by the base's tributary length, its
+    nx particles times dp). Returns the final account, its history every ``sample`` s, the
+    largest body energy E_max, and the residual relative to W_in, to the net input W_in - E_rad
+    and to E_max."""
+    from taichi_sph.config import Ground2DConfig
+    from taichi_sph.motion import default_motion
+    from taichi_sph.scenes import ground_2d as g
+    mo = motion or default_motion()
+    T = mo.duration + 20.0 if t_end is None else t_end
+    cfg = Ground2DConfig(dp=dp, kh=kh, material="elastic", damping=0.0, width=width,
+                         profile=str(profile), input="outcrop", t_end=T, frame_dt=T)
+    m = g.build(cfg, mo, energy=True)
+    s, dt = m["solver"], m["dt"]
+    base = float((m["x"][:, 1] < 1e-9).sum()) * dp
+    s.energy_reset()
+    every = max(1, int(round(sample / dt)))
+    hist = {k: [] for k in ("t", "W_in", "E_rad", "D", "E", "KE", "E_strain", "E_corr",
+                            "residual")}
+
+    def keep(e, t):
+        hist["t"].append(t)
+        for k in list(hist)[1:]:
+            hist[k].append((e[k] if k != "E" else e["E"] - s.e_start["E"]) / base)
+    keep(s.energy(), 0.0)
+    t1 = time.perf_counter()
+    for k in range(1, m["n_steps"] + 1):
+        s.step(dt)
+        if k % every == 0 or k == m["n_steps"]:
+            keep(s.energy(), k * dt)
+    wall = time.perf_counter() - t1
+    e = s.energy()
+    row = dict(dp=dp, kh=kh, t_end=m["n_steps"] * dt, n=m["n"], steps=m["n_steps"], wall_s=wall)
+    for k in ("W_in", "E_rad", "D", "dE", "residual", "residual_stress", "residual_corr",
+              "residual_time", "W_bc"):
+        row[k] = e[k] / base
+    row["net_in"] = row["W_in"] - row["E_rad"]
+    row["E_max"] = float(np.max(hist["E"]))
+    row["rel_W_in"] = row["residual"] / row["W_in"]
+    row["rel_net"] = row["residual"] / row["net_in"]
+    row["rel_E_max"] = row["residual"] / row["E_max"]
+    return dict(row=row, hist={k: np.asarray(v) for k, v in hist.items()})
+
+
+def part_energy(out: Path, dps, khs=(2.5, 2.0, 2.9)):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows, shown = [], None
+    for kh in khs:
+        for dp in dps:
+            r = energy_run(dp, kh)
+            w = r["row"]
+            rows.append(w)
+            if kh == khs[0] and dp == dps[-1]:
+                shown = r
+            print(f"energy dp {dp:g} kh {kh:g}: W_in {w['W_in']:.6g}, E_rad {w['E_rad']:.6g}, "
+                  f"net {w['net_in']:.4g}, D {w['D']:.4g}, E_max {w['E_max']:.4g}, dE "
+                  f"{w['dE']:.3g} J/m2; residual {w['residual']:.3g} J/m2 = {w['rel_W_in']:.2e} "
+                  f"W_in = {w['rel_net']:.3g} net = {w['rel_E_max']:.3g} E_max (stress/base "
+                  f"{w['residual_stress']:.3g}, correction {w['residual_corr']:.3g}, time level "
+                  f"{w['residual_time']:.2g}); W_bc {w['W_bc']:.2g}; {w['n']} particles, "
+                  f"{w['steps']} steps, {w['wall_s']:.0f} s", flush=True)
+    write_csv(out / "energy.csv", rows, ["dp", "kh", "t_end", *ENERGY_KEYS, "n", "steps",
+                                         "wall_s"])
+    h, w = shown["hist"], shown["row"]
+    with open(out / "energy_history.csv", "w", newline="") as f:
+        cw = csv.writer(f)
+        cw.writerow(list(h))
+        for vals in zip(*h.values()):
+            cw.writerow([f"{v:.9g}" for v in vals])
+    print(f"wrote {out / 'energy_history.csv'}")
+    fig, axs = plt.subplots(2, 1, figsize=(9, 7), dpi=110, sharex=True)
+    axs[0].plot(h["t"], h["W_in"], lw=1.0, label="W_in (input work)")
+    axs[0].plot(h["t"], h["E_rad"], lw=1.0, ls="--", label="E_rad (radiated)")
+    axs[0].set_ylabel("J per m2 of base")
+    axs[0].legend(fontsize=8)
+    axs[0].grid(alpha=0.3)
+    axs[0].set_title(f"energy account, compliant base (CSPM kh {w['kh']:g}, dp {w['dp']:g} m)")
+    axs[1].plot(h["t"], h["W_in"] - h["E_rad"], lw=1.0, label="W_in - E_rad (net input)")
+    axs[1].plot(h["t"], h["E"], lw=0.8, label="E - E0 (body)")
+    axs[1].plot(h["t"], h["D"], lw=1.0, label="D (dissipated)")
+    axs[1].plot(h["t"], h["residual"], lw=1.0, color="k", label="residual W_in - dE - D - E_rad")
+    axs[1].set_xlabel("t [s]")
+    axs[1].set_ylabel("J per m2 of base")
+    axs[1].legend(fontsize=8)
+    axs[1].grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "energy.png")
+    plt.close(fig)
+    print(f"wrote {out / 'energy.png'}")
 
 
 #: the slope's variants: (base, sides)
@@ -493,9 +600,10 @@ def part_cost(out: Path, dp: float, steps: int = 400, repeats: int = 5):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--part", default="reflection,eta,stability,level,slope,farfield,cost")
+    p.add_argument("--part", default="reflection,eta,stability,level,slope,farfield,energy,cost")
     p.add_argument("--dp", default=None, help="spacings (default: 1,0.5,0.25 for reflection, "
                                               "1,0.5 for eta)")
+    p.add_argument("--kh", default="2.5,2.0,2.9", help="kh of the energy part")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "out"))
     a = p.parse_args(argv)
@@ -517,6 +625,8 @@ def main(argv=None):
         part_slope(out, given or [1.0, 0.5])
     if "farfield" in parts:
         part_farfield(out, given or [1.0, 0.5])
+    if "energy" in parts:
+        part_energy(out, given or [1.0, 0.5, 0.25], [float(k) for k in a.kh.split(",")])
     if "cost" in parts:
         part_cost(out, (given or [0.5])[0])
     return 0

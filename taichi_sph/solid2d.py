@@ -1081,7 +1081,6 @@ class Solid2D:
         vg0 = self.e_vg[None]
         vg1 = vg0 + dt * self.ground_acc(t)      # the frame's velocity, as pass 2 moved it
         self.e_vg[None] = vg1
-        vgm = 0.5 * (vg0 + vg1)
         c = self.damping_f[None]
         self.e_sum[_E["KE"]] = 0.0
         self.e_sum[_E["KE_end"]] = 0.0
@@ -1104,9 +1103,15 @@ class Solid2D:
             self.e_sum[_E["W_bc"]] += dt * m * abc.dot(vb)
             if ti.static(self.dashpot):
                 if self.ps.flags[i] & FLAG_DASHPOT:
-                    self.e_sum[_E["W_in"]] += dt * self.dp * self.Zs * vgm * vb[0]
-                    self.e_sum[_E["E_rad"]] += dt * self.dp * (self.Zs * vb[0] * vb[0] +
-                                                               self.Zp * vb[1] * vb[1])
+                    # the traction at the time level the solver applies it: the step's start
+                    # (the difference form's assigned stress, from v_old) or its end (the
+                    # symmetric form's implicit dashpots), on the mean velocity
+                    vgt, vt = vg0, v0
+                    if ti.static(self.momentum == "symmetric"):
+                        vgt, vt = vg1, v1
+                    self.e_sum[_E["W_in"]] += dt * self.dp * self.Zs * vgt * vb[0]
+                    self.e_sum[_E["E_rad"]] += dt * self.dp * (self.Zs * vt[0] * vb[0] +
+                                                               self.Zp * vt[1] * vb[1])
 
     @ti.kernel
     def _energy_ke(self, vg: float):
