@@ -264,7 +264,8 @@ def part_stability(out: Path, dp: float):
 
 #: the energy account's terms in the table, J per m2 of base
 ENERGY_KEYS = ("W_in", "E_rad", "net_in", "D", "E_max", "dE", "residual", "rel_W_in", "rel_net",
-               "rel_E_max", "residual_stress", "residual_corr", "residual_time", "W_bc")
+               "rel_E_max", "res_max", "rel_res_max", "residual_stress", "residual_corr",
+               "residual_time", "W_bc")
 
 
 def energy_run(dp: float, kh: float, t_end: float | None = None, width: float = 4.0,
@@ -311,6 +312,8 @@ def energy_run(dp: float, kh: float, t_end: float | None = None, width: float = 
     row["rel_W_in"] = row["residual"] / row["W_in"]
     row["rel_net"] = row["residual"] / row["net_in"]
     row["rel_E_max"] = row["residual"] / row["E_max"]
+    row["res_max"] = float(np.max(np.abs(hist["residual"])))   # the largest over the samples
+    row["rel_res_max"] = row["res_max"] / row["E_max"]
     return dict(row=row, hist={k: np.asarray(v) for k, v in hist.items()})
 
 
@@ -331,7 +334,8 @@ def part_energy(out: Path, dps, khs=(2.5, 2.0, 2.9)):
                   f"{w['dE']:.3g} J/m2; residual {w['residual']:.3g} J/m2 = {w['rel_W_in']:.2e} "
                   f"W_in = {w['rel_net']:.3g} net = {w['rel_E_max']:.3g} E_max (stress/base "
                   f"{w['residual_stress']:.3g}, correction {w['residual_corr']:.3g}, time level "
-                  f"{w['residual_time']:.2g}); W_bc {w['W_bc']:.2g}; {w['n']} particles, "
+                  f"{w['residual_time']:.2g}), largest over the run {w['res_max']:.3g} = "
+                  f"{w['rel_res_max']:.3g} E_max; W_bc {w['W_bc']:.2g}; {w['n']} particles, "
                   f"{w['steps']} steps, {w['wall_s']:.0f} s", flush=True)
     write_csv(out / "energy.csv", rows, ["dp", "kh", "t_end", *ENERGY_KEYS, "n", "steps",
                                          "wall_s"])

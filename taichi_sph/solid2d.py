@@ -497,7 +497,8 @@ class Solid2D:
         its share dp of the interface, t = -(Z_s v_x, Z_p v_y) + t0, integrated implicitly
         (v = (v + dt a) / (1 + dt Z / (rho dp)), stable at any impedance), with the at-rest
         part t0 the reaction the particle needs (``f_eq``, set by :meth:`hold_base`, which
-        :meth:`release_base` calls)."""
+        :meth:`release_base` calls). The energy the traction brings in and radiates, in
+        absolute velocities: :meth:`energy` (a solver built with ``energy=True``)."""
         if ti.static(self.dashpot and self.momentum == "difference"):
             if self.ps.flags[i] & FLAG_DASHPOT:
                 s = self.sigma[i]

@@ -273,3 +273,29 @@ def test_given_layers_with_their_own_strength_then_each_row_takes_its_layer_and_
     one = body.replace("phi = 30.0\n", "", 1)
     with pytest.raises(ConfigError, match=r"layers\[1\]\.cohesion is given without phi"):
         g.load_site(Ground2DConfig(dp=1.0, profile=write(tmp_path / "q.toml", one)))
+
+
+def energy_pulse(dp, momentum="auto", energy=True, t_end=1.2, kh=2.5):
+    """SMALL's two layers on rock, elastic, undamped, a 5 Hz Ricker pulse (1 m/s2) as outcrop
+    motion, a 2 m strip (mirror sides): the solver after t_end, and its energy account per m2
+    of base."""
+    from compliant_base import ricker_motion
+    from taichi_sph.config import Ground2DConfig
+    from taichi_sph.scenes import ground_2d as g
+    import tempfile
+    mo = ricker_motion(t_end=t_end)[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        prof = write(Path(tmp) / "p.toml", SMALL % "elastic" + ROCK)
+        cfg = Ground2DConfig(dp=dp, kh=kh, material="elastic", damping=0.0, width=2.0,
+                             profile=prof, input="outcrop", t_end=t_end, frame_dt=t_end,
+                             momentum=momentum)
+        m = g.build(cfg, mo, energy=energy)
+    s = m["solver"]
+    if energy:
+        s.energy_reset()
+    for _ in range(m["n_steps"]):
+        s.step(m["dt"])
+    if not energy:
+        return s, None
+    base = float((m["x"][:, 1] < 1e-9).sum()) * dp
+    return s, {k: v / base for k, v in s.energy().items()}
