@@ -299,3 +299,45 @@ def energy_pulse(dp, momentum="auto", energy=True, t_end=1.2, kh=2.5):
         return s, None
     base = float((m["x"][:, 1] < 1e-9).sum()) * dp
     return s, {k: v / base for k, v in s.energy().items()}
+
+
+def test_given_a_compliant_base_then_the_energy_account_closes_to_the_discretisation(cpu):
+    """Elastic, undamped, a Ricker pulse as outcrop motion (``energy_pulse``), CSPM with the
+    difference form, dp 1 m: the account's split of each step's acceleration is pass 2's own
+    (the remainder W_bc is round-off: the base row has no constraint in x, and its corners'
+    rollers do no work), and input work - energy change - dissipated - radiated (Solid2D.energy,
+    absolute velocities) is <= 1e-4 W_in: measured 6.6e-5 at dp 1 m, 5.4e-6 / 4.5e-6 at dp 0.5 /
+    0.25 m (2026-12-21); taking the traction at the mean velocity instead of the one the
+    difference form assigns it from moves it by O(Z_s dt) (3e-4 W_in on the Kobe record at dp
+    1 m, benchmarks/README.md)."""
+    s, e = energy_pulse(1.0)
+    assert abs(e["W_bc"]) <= 1e-9 * e["W_in"], e
+    # (D is not asserted >= 0: the grid-scale viscosity is not sign-definite at the truncated
+    # rows, -3e-5 J/m2 here)
+    assert e["W_in"] > 0.0 and e["E_rad"] > 0.0, e
+    assert abs(e["residual"]) <= 1e-4 * e["W_in"], e
+
+
+def test_given_the_symmetric_form_then_the_energy_account_closes_to_round_off(cpu):
+    """The symmetric form is energy-dual to the strain rate and applies the half-space's
+    traction as an implicit external force (the step's end velocity): its work on the body,
+    which the account finds as the remainder W_bc of each step's velocity change, is W_in -
+    E_rad to round-off, and the whole balance closes to the leapfrog's time-level term:
+    measured 5e-9 W_in at dp 1 m, 6e-11 at dp 0.5 m (2026-12-21), asserted <= 1e-7."""
+    s, e = energy_pulse(1.0, momentum="symmetric")
+    assert abs(e["W_bc"] - (e["W_in"] - e["E_rad"])) <= 1e-9 * e["W_in"], e
+    assert abs(e["residual"]) <= 1e-7 * e["W_in"], e
+    assert e["D"] > 0.0, e            # the Laplacian viscosity of this form dissipates
+
+
+@pytest.mark.slow
+def test_given_a_compliant_base_then_the_energy_residual_shrinks_with_dp_and_the_run_is_unchanged(
+        cpu):
+    """The difference form's residual at least halves from dp 1 to 0.5 m (measured 12x), and
+    the accounting leaves the run as it is, to the bit."""
+    runs = {dp: energy_pulse(dp) for dp in (1.0, 0.5)}
+    r1, r05 = (abs(runs[dp][1]["residual"]) for dp in (1.0, 0.5))
+    assert r05 <= 0.5 * r1, (r1, r05)
+    plain, _ = energy_pulse(1.0, energy=False)
+    assert np.array_equal(plain.ps.v.to_numpy(), runs[1.0][0].ps.v.to_numpy())
+    assert np.array_equal(plain.sigma.to_numpy(), runs[1.0][0].sigma.to_numpy())
