@@ -317,10 +317,34 @@ def energy_run(dp: float, kh: float, t_end: float | None = None, width: float = 
     return dict(row=row, hist={k: np.asarray(v) for k, v in hist.items()})
 
 
-def part_energy(out: Path, dps, khs=(2.5, 2.0, 2.9)):
+def plot_energy(path: Path, h: dict, dp: float, kh: float):
+    """The energy terms over time (``h``: an ``energy_run`` history, or energy_history.csv
+    read back as columns)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    fig, axs = plt.subplots(3, 1, figsize=(9, 9), dpi=110, sharex=True)
+    axs[0].plot(h["t"], h["W_in"], lw=1.0, label="W_in (input work)")
+    axs[0].plot(h["t"], h["E_rad"], lw=1.0, ls="--", label="E_rad (radiated)")
+    axs[0].set_title(f"energy account, compliant base (CSPM kh {kh:g}, dp {dp:g} m)")
+    axs[1].plot(h["t"], h["W_in"] - h["E_rad"], lw=1.0, label="W_in - E_rad (net input)")
+    axs[1].plot(h["t"], h["E"], lw=0.8, ls="--", label="E - E0 (body)")
+    axs[1].plot(h["t"], h["KE"], lw=0.6, label="KE (absolute)")
+    axs[1].plot(h["t"], h["E_strain"], lw=0.6, label="E_strain")
+    axs[2].plot(h["t"], h["D"], lw=1.0, label="D (dissipated)")
+    axs[2].plot(h["t"], h["E_corr"], lw=0.6, label="E_corr (dispersion correction)")
+    axs[2].plot(h["t"], h["residual"], lw=1.0, color="k", label="residual W_in - dE - D - E_rad")
+    axs[2].set_xlabel("t [s]")
+    for ax in axs:
+        ax.set_ylabel("J per m2 of base")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def part_energy(out: Path, dps, khs=(2.5, 2.0, 2.9)):
     rows, shown = [], None
     for kh in khs:
         for dp in dps:
@@ -346,24 +370,7 @@ def part_energy(out: Path, dps, khs=(2.5, 2.0, 2.9)):
         for vals in zip(*h.values()):
             cw.writerow([f"{v:.9g}" for v in vals])
     print(f"wrote {out / 'energy_history.csv'}")
-    fig, axs = plt.subplots(2, 1, figsize=(9, 7), dpi=110, sharex=True)
-    axs[0].plot(h["t"], h["W_in"], lw=1.0, label="W_in (input work)")
-    axs[0].plot(h["t"], h["E_rad"], lw=1.0, ls="--", label="E_rad (radiated)")
-    axs[0].set_ylabel("J per m2 of base")
-    axs[0].legend(fontsize=8)
-    axs[0].grid(alpha=0.3)
-    axs[0].set_title(f"energy account, compliant base (CSPM kh {w['kh']:g}, dp {w['dp']:g} m)")
-    axs[1].plot(h["t"], h["W_in"] - h["E_rad"], lw=1.0, label="W_in - E_rad (net input)")
-    axs[1].plot(h["t"], h["E"], lw=0.8, label="E - E0 (body)")
-    axs[1].plot(h["t"], h["D"], lw=1.0, label="D (dissipated)")
-    axs[1].plot(h["t"], h["residual"], lw=1.0, color="k", label="residual W_in - dE - D - E_rad")
-    axs[1].set_xlabel("t [s]")
-    axs[1].set_ylabel("J per m2 of base")
-    axs[1].legend(fontsize=8)
-    axs[1].grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "energy.png")
-    plt.close(fig)
+    plot_energy(out / "energy.png", h, w["dp"], w["kh"])
     print(f"wrote {out / 'energy.png'}")
 
 
