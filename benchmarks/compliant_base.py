@@ -34,6 +34,10 @@ Parts (``--part``, comma-separated):
   per m2 of base, so any width gives the same): the input work W_in, the radiated energy
   E_rad, the dissipated D (the correction's grid-scale viscosity), the body's energy E and the
   residual W_in - dE - D - E_rad, against dp and kh (``--kh``, default 2.5,2.0,2.9).
+  ``energy_one``: the same on one uniform 20 m layer (Vs 200 m/s) on the same rock (no
+  interface). ``energy_force``: for both grounds, the net horizontal force of the stress and
+  of the dispersion correction on the column against the base traction's resultant (the
+  first 13 s, dp 1 and 0.5 m, the first kh), what the residual's two causes are measured by.
 - ``cost``: the slope's step time at dp 0.5 m with free-field sides (rigid and compliant base)
   against rollers, A/B in one process (best of 5 x 400 steps each, alternating).
 
@@ -344,11 +348,70 @@ def plot_energy(path: Path, h: dict, dp: float, kh: float):
     plt.close(fig)
 
 
-def part_energy(out: Path, dps, khs=(2.5, 2.0, 2.9)):
+#: one uniform layer on the same rock as PROFILE (no interface), for the energy account
+ONE_LAYER = """name = "one layer on rock"
+[[layers]]
+thickness = 20.0
+vs = 200.0
+density = 2000.0
+poisson = 0.40
+[base]
+type = "elastic"
+vs = 760.0
+density = 2300.0
+poisson = 0.30
+"""
+
+
+def net_force_ratio(dp: float, kh: float, t_end: float = 13.0, profile: Path = PROFILE) -> dict:
+    """The net horizontal force of the stress (and of the dispersion correction) on the whole
+    column against the resultant of the base traction, -sum_base Z_s dp v_x (least squares
+    over every step to t_end), and the lattice column's mass against the continuum's."""
+    from taichi_sph.config import Ground2DConfig
+    from taichi_sph.motion import default_motion
+    from taichi_sph.scenes import ground_2d as g
+    from taichi_sph.soil_profile import load_profile
+    cfg = Ground2DConfig(dp=dp, kh=kh, material="elastic", damping=0.0, width=4.0,
+                         profile=str(profile), input="outcrop", t_end=t_end)
+    m = g.build(cfg, default_motion(), energy=True)
+    s, dt, n = m["solver"], m["dt"], m["n"]
+    bot = m["x"][:, 1] < 1e-9
+    mass = s.ps.mass.to_numpy()[:n]
+    s.energy_reset()
+    F, Fc, T = [], [], []
+    for _ in range(m["n_steps"]):
+        s.step(dt)
+        F.append((mass * s.e_aint.to_numpy()[:n, 0]).sum())
+        Fc.append((mass * s.e_acorr.to_numpy()[:n, 0]).sum())
+        T.append(-(s.Zs * dp * s.e_vprev.to_numpy()[:n][bot, 0]).sum())
+    F, Fc, T = np.array(F), np.array(Fc), np.array(T)
+    pr = load_profile(profile)
+    M = sum(ly.density * ly.thickness for ly in pr.layers) * bot.sum() * dp
+    return dict(dp=dp, kh=kh, stress=float(F @ T / (T @ T)),
+                with_correction=float((F + Fc) @ T / (T @ T)), mass_ratio=float(mass.sum() / M))
+
+
+def part_energy_force(out: Path, dps, kh: float = 2.5):
+    one = out / "one_layer.toml"
+    one.write_text(ONE_LAYER)
+    rows = []
+    for name, prof in (("two layers", PROFILE), ("one layer", one)):
+        for dp in dps:
+            r = dict(ground=name, **net_force_ratio(dp, kh, profile=prof))
+            rows.append(r)
+            print(f"net force dp {dp:g} kh {kh:g}, {name}: stress / traction {r['stress']:.5f}, "
+                  f"with the correction {r['with_correction']:.5f}; column mass / continuum's "
+                  f"{r['mass_ratio']:.5f}", flush=True)
+    write_csv(out / "energy_force.csv", rows, ["ground", "dp", "kh", "stress", "with_correction",
+                                               "mass_ratio"])
+
+
+def part_energy(out: Path, dps, khs=(2.5, 2.0, 2.9), profile: Path = PROFILE,
+                name: str = "energy"):
     rows, shown = [], None
     for kh in khs:
         for dp in dps:
-            r = energy_run(dp, kh)
+            r = energy_run(dp, kh, profile=profile)
             w = r["row"]
             rows.append(w)
             if kh == khs[0] and dp == dps[-1]:
@@ -361,17 +424,17 @@ def part_energy(out: Path, dps, khs=(2.5, 2.0, 2.9)):
                   f"{w['residual_time']:.2g}), largest over the run {w['res_max']:.3g} = "
                   f"{w['rel_res_max']:.3g} E_max; W_bc {w['W_bc']:.2g}; {w['n']} particles, "
                   f"{w['steps']} steps, {w['wall_s']:.0f} s", flush=True)
-    write_csv(out / "energy.csv", rows, ["dp", "kh", "t_end", *ENERGY_KEYS, "n", "steps",
-                                         "wall_s"])
+    write_csv(out / f"{name}.csv", rows, ["dp", "kh", "t_end", *ENERGY_KEYS, "n", "steps",
+                                          "wall_s"])
     h, w = shown["hist"], shown["row"]
-    with open(out / "energy_history.csv", "w", newline="") as f:
+    with open(out / f"{name}_history.csv", "w", newline="") as f:
         cw = csv.writer(f)
         cw.writerow(list(h))
         for vals in zip(*h.values()):
             cw.writerow([f"{v:.9g}" for v in vals])
-    print(f"wrote {out / 'energy_history.csv'}")
-    plot_energy(out / "energy.png", h, w["dp"], w["kh"])
-    print(f"wrote {out / 'energy.png'}")
+    print(f"wrote {out / f'{name}_history.csv'}")
+    plot_energy(out / f"{name}.png", h, w["dp"], w["kh"])
+    print(f"wrote {out / f'{name}.png'}")
 
 
 #: the slope's variants: (base, sides)
@@ -636,8 +699,15 @@ def main(argv=None):
         part_slope(out, given or [1.0, 0.5])
     if "farfield" in parts:
         part_farfield(out, given or [1.0, 0.5])
+    khs = [float(k) for k in a.kh.split(",")]
     if "energy" in parts:
-        part_energy(out, given or [1.0, 0.5, 0.25], [float(k) for k in a.kh.split(",")])
+        part_energy(out, given or [1.0, 0.5, 0.25], khs)
+    if "energy_one" in parts:
+        one = out / "one_layer.toml"
+        one.write_text(ONE_LAYER)
+        part_energy(out, given or [1.0, 0.5, 0.25], khs, profile=one, name="energy_one")
+    if "energy_force" in parts:
+        part_energy_force(out, given or [1.0, 0.5], khs[0])
     if "cost" in parts:
         part_cost(out, (given or [0.5])[0])
     return 0
