@@ -75,7 +75,7 @@ from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD,
 #: the energy accounting's terms [J per m out of plane] (``Solid2D.energy``): integrals over the
 #: accounting (W_*: work, D_*: dissipated, E_rad: radiated) and the body's energy now (E_*, KE*)
 ENERGY_TERMS = ("W_in", "E_rad", "D_damp", "D_visc", "D_plastic", "W_int", "W_corr", "W_bc",
-                "KE", "KE_end", "E_strain", "E_corr", "E_grav")
+                "KE", "KE_end", "E_strain", "E_corr", "E_grav", "W_geo")
 _E = {k: i for i, k in enumerate(ENERGY_TERMS)}
 
 
@@ -787,9 +787,12 @@ class Solid2D:
                 self.yielded[i] = y_new
                 if ti.static(self.energy_on):
                     if self._energy_counted(i):
-                        # sigma_mid : deps_p, so that sigma_mid : D dt = dW_e + this exactly
+                        # sigma_mid : deps_p, so that sigma_mid : D dt = dW_e + this exactly;
+                        # and the geostatic stress's share sigma0 : deps_p (see energy)
                         self.e_sum[_E["D_plastic"]] += self.vol_of(i) * \
                             (0.5 * (s + s_new) * deps_p).sum()
+                        self.e_sum[_E["W_geo"]] += self.vol_of(i) * \
+                            (self.sigma0[i] * deps_p).sum()
             self.sigma[i] = s_new
         self.finish_stress(i)
 
@@ -1181,7 +1184,13 @@ class Solid2D:
         The constant forces (gravity, the divergence of sigma0, the base's at-rest traction
         and the balancing forces f_eq) cancel on every particle at a balanced geostatic start,
         so they do no net work: the gravity potential ``E_grav`` = sum m g u_y (reported) is
-        given back by the at-rest forces and is not part of E. Dissipated:
+        given back by the at-rest forces and is not part of E, while the body deforms
+        elastically. Plastic flow releases some of it: the geostatic stress's plastic work
+
+            W_geo = sum_steps sum_i V_i sigma0_i : deps_p
+
+        (the at-rest loads' work sum sigma0 : eps over the plastic part of the strain; 0 for an
+        elastic body) enters the balance as an input. Dissipated:
 
             D_damp = sum_steps dt sum_i m_i c v_i^old . v_abs,mid (the mass-proportional
                  damping acts on the velocity relative to the frame),
@@ -1189,12 +1198,15 @@ class Solid2D:
                  viscosity, the correction's grid-scale viscosity),
             D_plastic = sum_steps sum_i V_i sigma_mid : deps_p (Mohr-Coulomb materials).
 
-        The balance, ``residual`` = W_in - (E - E_start) - D - E_rad, with D = D_damp +
-        D_visc + D_plastic, is the discretisation's: the difference form is not energy-dual
+        The balance, ``residual`` = W_in + W_geo - (E - E_start) - D - E_rad, with D = D_damp +
+        D_visc + D_plastic, is the discretisation's for a compliant base (a rigid base's input
+        enters the body through the fixed row's own stress in its neighbours' sums, which this
+        account does not take apart: W_bc is only the work that moves the fixed particles, and
+        the balance does not close there): the difference form is not energy-dual
         to the strain rate at the base row and surface, the traction enters it through the
         row's assigned stress rather than as tau dp, and the leapfrog's energy is exact only
         for a symmetric stiffness. Its parts (``residual_*``, adding up to it): the stress
-        and base part W_in - E_rad - (W_int + W_bc) - dE_strain - D_plastic (W_int: the
+        and base part W_in + W_geo - E_rad - (W_int + W_bc) - dE_strain - D_plastic (W_int: the
         stress and constant forces' work, W_bc: the constraints' and the symmetric form's
         dashpots'), the correction's -W_corr - dE_corr, and the kinetic energy's time level
         dKE_end - dKE (the work terms are exact for 1/2 m v^2 at the step ends)."""
@@ -1207,9 +1219,9 @@ class Solid2D:
         if e0 is not None:
             dE = d["E"] - e0["E"]
             d["dE"] = dE
-            d["residual"] = d["W_in"] - dE - d["D"] - d["E_rad"]
-            d["residual_stress"] = d["W_in"] - d["E_rad"] - d["W_int"] - d["W_bc"] - \
-                (d["E_strain"] - e0["E_strain"]) - d["D_plastic"]
+            d["residual"] = d["W_in"] + d["W_geo"] - dE - d["D"] - d["E_rad"]
+            d["residual_stress"] = d["W_in"] + d["W_geo"] - d["E_rad"] - d["W_int"] - \
+                d["W_bc"] - (d["E_strain"] - e0["E_strain"]) - d["D_plastic"]
             d["residual_corr"] = -d["W_corr"] - (d["E_corr"] - e0["E_corr"])
             d["residual_time"] = (d["KE_end"] - e0["KE_end"]) - (d["KE"] - e0["KE"])
         return d
