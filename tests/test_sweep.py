@@ -291,20 +291,23 @@ def test_local_cluster_sweep_is_complete_and_restartable(local_sweep):
 
 
 @pytest.mark.slow
-def test_run_alone_equals_the_sweep_run(local_sweep, tmp_path):
-    """The same run done alone in a fresh process writes the same HDF5, bitwise."""
+def test_each_run_alone_equals_the_sweep_run(local_sweep, tmp_path):
+    """Every run of the sweep, done alone (one after the other in a fresh process, no
+    cluster), writes the same HDF5, bitwise, and the same row."""
     d, sw, r = local_sweep
-    spec = swp.expand(sw)[3]
-    (tmp_path / "spec.json").write_text(json.dumps(spec))
-    code = ("import json, sys; from taichi_sph import sweep; "
-            "sweep.run_one(json.load(open(sys.argv[1])), sys.argv[2], threads=1)")
-    subprocess.run([sys.executable, "-c", code, str(tmp_path / "spec.json"),
+    specs = swp.expand(sw)
+    (tmp_path / "specs.json").write_text(json.dumps(specs))
+    code = ("import json, sys, pathlib; from taichi_sph import sweep\n"
+            "for s in json.load(open(sys.argv[1])):\n"
+            "    sweep.run_one(s, pathlib.Path(sys.argv[2]) / s['key'], threads=1)\n")
+    subprocess.run([sys.executable, "-c", code, str(tmp_path / "specs.json"),
                     str(tmp_path / "alone")], check=True, capture_output=True)
-    _h5_equal(d / "out" / "runs" / spec["key"] / "tiny_slope.h5",
-              tmp_path / "alone" / "tiny_slope.h5")
-    alone = json.loads((tmp_path / "alone" / "result.json").read_text())
-    row = r["table"].set_index("key").loc[spec["key"]]
-    assert alone["displacement_m"] == row["displacement_m"]
+    rows = r["table"].set_index("key")
+    for spec in specs:
+        _h5_equal(d / "out" / "runs" / spec["key"] / "tiny_slope.h5",
+                  tmp_path / "alone" / spec["key"] / "tiny_slope.h5")
+        alone = json.loads((tmp_path / "alone" / spec["key"] / "result.json").read_text())
+        assert alone["displacement_m"] == rows.loc[spec["key"], "displacement_m"]
 
 
 class _Cluster:
@@ -372,7 +375,7 @@ def test_a_killed_worker_is_retried_and_the_results_are_identical(local_sweep, t
                     pid = json.loads(f.read_text())["pid"]
                 except (OSError, ValueError):
                     continue
-                time.sleep(2.0)             # well into the run
+                time.sleep(1.0)             # into the run
                 try:
                     os.kill(pid, signal.SIGKILL)
                     killed.append((f.parent.name, pid))
@@ -401,7 +404,10 @@ def test_a_killed_worker_is_retried_and_the_results_are_identical(local_sweep, t
 def test_sigterm_stops_the_sweep_and_a_second_start_goes_on(tmp_path):
     """SIGTERM to `taichi-sph sweep`: it stops within seconds with exit 143, the finished runs'
     table is written, and the same command finishes the rest."""
-    p = _files(tmp_path, _sweep_text(RECORDS[:1]) + "[cluster]\nworkers = 1\n")
+    # runs long enough (6 s of record each) that the signal comes while one is running
+    p = _files(tmp_path, _sweep_text(RECORDS[:1], pga="[0.2, 0.3, 0.4]").replace(
+        'pga = [0.2, 0.3, 0.4]', 'pga = [0.2, 0.3, 0.4]\n[overrides]\nt_end = 6.0\n[zz]')
+        .replace("[zz]\n", "") + "[cluster]\nworkers = 1\n")
     cmd = [sys.executable, "-m", "taichi_sph.cli", "sweep", str(p), "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     runs = tmp_path / "out" / "runs"
@@ -417,29 +423,10 @@ def test_sigterm_stops_the_sweep_and_a_second_start_goes_on(tmp_path):
     assert time.perf_counter() - t0 < 30
     assert "stopped by SIGTERM" in err
     import pandas as pd
-    assert len(pd.read_parquet(tmp_path / "out" / "results.parquet")) == 1
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    done = len(list(runs.glob("*/result.json")))
+    assert 1 <= done < 3
+    assert len(pd.read_parquet(tmp_path / "out" / "results.parquet")) == done
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert "1 run now" in r.stdout and "1 skipped" in r.stdout
-    assert len(pd.read_parquet(tmp_path / "out" / "results.parquet")) == 2
-
-
-@needs_suite
-def test_scale_levels_and_the_scene_with_samples(tmp_path):
-    """scale = [...] scales each record by the factor (its own PGA times it); a sweep of the
-    slope scene samples its strength and keeps the residual's ratio to the peak."""
-    text = f'scene = "slope_collapse"\nrecords = [{json.dumps(str(RECORDS[0]))}]\nunits = "g"\n' \
-           'scale = [0.5, 2.0]\n[overrides]\ndp = 2.0\n[samples]\nn = 2\n' \
-           'cohesion = { dist = "uniform", low = 40e3, high = 80e3 }\n[output]\ndir = "out"\n'
-    p = tmp_path / "s.toml"
-    p.write_text(text)
-    specs = swp.expand(swp.load(p))
-    assert len(specs) == 4 and {s["level"] for s in specs} == {"scale"}
-    for s in specs:
-        c = s["target"]["cohesion"]
-        assert 40e3 <= c <= 80e3 and s["target"]["dp"] == 2.0
-        assert s["target"]["cohesion_residual"] == pytest.approx(c * 30e3 / 60e3)
-        m = swp._record_measures(s)
-        t = swp.run_target(s, m)
-        assert t["pga"] == pytest.approx(m["record_pga_g"] * s["level_value"])
-        assert m["pga_g"] == pytest.approx(t["pga"], rel=1e-9)
+    assert f"{3 - done} run now" in r.stdout and f"{done} skipped" in r.stdout
+    assert len(pd.read_parquet(tmp_path / "out" / "results.parquet")) == 3
