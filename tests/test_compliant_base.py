@@ -183,6 +183,7 @@ def test_given_a_bad_site_on_the_command_line_then_one_error_line_and_nothing_wr
     assert not (out / "ground_2d.h5").exists()
 
 
+@pytest.mark.slow
 def test_given_free_field_sides_then_a_level_ground_moves_near_its_sides_as_in_the_middle(cpu,
                                                                                         tmp_path):
     """A 30 m x 10 m elastic level ground (model file, rigid base), 4 s of the Kobe record's
@@ -240,6 +241,7 @@ def test_given_a_free_field_column_alone_then_it_follows_the_exact_1d_column(cpu
     assert e <= (1e-2 if rock else 3e-2), e         # the side and far-field tolerances
 
 
+@pytest.mark.slow
 def test_given_layers_with_their_own_strength_then_each_row_takes_its_layer_and_the_column_refuses(
         cpu, tmp_path):
     """A weak upper layer (c 20 kPa, phi 30 deg) over a strong one (c 500 kPa, phi 40 deg), 1 s of

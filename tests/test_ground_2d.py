@@ -26,6 +26,7 @@ def test_given_geostatic_start_without_input_then_ground_stays_at_rest_for_1s(ti
     assert np.abs(s["stress"][away, 1, 1] - sv[away]).max() < 0.01 * 1900 * 9.80665 * 10.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["sph", "cspm"])
 def test_given_the_geostatic_start_then_the_balancing_forces_are_reported_and_only_cspm_needs_none(
         ti64, method):

@@ -357,6 +357,7 @@ def test_given_a_compliant_base_then_the_model_reads_its_half_space_and_the_dash
     assert model_2d.dashpot_of(mdl.load(_write(tmp_path, GOOD))) is None
 
 
+@pytest.mark.slow
 def test_given_a_compliant_base_then_the_structure_settles_on_it_rigid_and_then_it_radiates(ti64):
     """The bottom row is fixed while the block settles, then turns into the dashpot row when
     the shaking starts; the block stays at rest across the switch (the rows' reaction is kept)
