@@ -303,6 +303,7 @@ def energy_pulse(dp, momentum="auto", energy=True, t_end=1.2, kh=2.5):
     return s, {k: v / base for k, v in s.energy().items()}
 
 
+@pytest.mark.slow
 def test_given_a_compliant_base_then_the_energy_account_closes_to_the_discretisation(cpu):
     """Elastic, undamped, a Ricker pulse as outcrop motion (``energy_pulse``), CSPM with the
     difference form, dp 1 m: the account's split of each step's acceleration is pass 2's own
@@ -320,6 +321,7 @@ def test_given_a_compliant_base_then_the_energy_account_closes_to_the_discretisa
     assert abs(e["residual"]) <= 1e-4 * e["W_in"], e
 
 
+@pytest.mark.slow
 def test_given_the_symmetric_form_then_the_energy_account_closes_to_round_off(cpu):
     """The symmetric form is energy-dual to the strain rate and applies the half-space's
     traction as an implicit external force (the step's end velocity): its work on the body,
