@@ -333,7 +333,7 @@ def _model(sw: Sweep):
     return m
 
 
-def _scene_config(sw: Sweep, **extra):
+def _scene_config(sw: Sweep):
     from .config import SlopeConfig
     over = dict(sw.overrides)
     names = [f.name for f in dataclasses.fields(SlopeConfig)]
@@ -341,7 +341,7 @@ def _scene_config(sw: Sweep, **extra):
         if k not in names:
             raise ConfigError(f"{sw.source}: [overrides]: unknown key {k!r} for "
                               f"{sw.target}{_closest(k, names)}")
-    over.update(render=False, **extra)
+    over.update(render=False)
     try:
         return SlopeConfig(**over)
     except (TypeError, ValueError) as e:
@@ -395,17 +395,18 @@ def expand(sw: Sweep) -> list[dict]:
     from . import __version__
     from .scenes import model_2d
     base = _model(sw) if sw.kind == "model" else _scene_config(sw)
+    drawn = samples(sw)                      # once: the same samples for every record and level
+    keep = _sampled_materials(sw, base) if sw.kind == "model" else ()
     levels = [("pga", v) for v in sw.pga] if sw.pga else [("scale", v) for v in sw.scale]
     specs = []
     for path, fmt, units in sw.records:
         rec = dict(path=path, name=Path(path).name, format=fmt, units=units,
                    sha256=_file_hash(path))
         for how, level in levels:
-            for k, s in enumerate(samples(sw)):
+            for k, s in enumerate(drawn):
                 if sw.kind == "model":
                     m = base
                     if s is not None:
-                        keep = _sampled_materials(sw, m)
                         m = m.with_materials(lambda x: _with_strength(x, s)
                                              if x.name in keep else x)
                     m = dataclasses.replace(m, motion=path, motion_format=fmt,
