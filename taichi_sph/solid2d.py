@@ -121,6 +121,17 @@ class Solid2D:
         if self.dashpot and not (self.Zs > 0.0 and self.Zp > 0.0):
             from .errors import ConfigError
             raise ConfigError(f"base_dashpot impedances must be > 0, got {base_dashpot!r}")
+        # the symmetric form's dashpots: each base-zone particle's share of the interface
+        # (dash_b [m], per component), its base column (dash_col, -1 outside the zone) and the
+        # columns' sums of one step (see _setup_base_share and assign_boundary_stress)
+        self.base_share = self.dashpot and momentum == "symmetric"
+        if self.base_share:
+            self.dash_b = ti.Vector.field(2, float, shape=ps.n)
+            self.dash_col = ti.field(ti.i32, shape=ps.n)
+            self.col_v = ti.Vector.field(2, float, shape=ps.n)
+            self.col_w = ti.Vector.field(2, float, shape=ps.n)
+            self.n_col = ti.field(ti.i32, shape=())
+            self.dash_col.fill(-1)
         # free-field sides (compile-time): a taichi_sph.free_field.FreeField, coupled to the
         # particles flagged FLAG_FREEFIELD (see release_sides)
         self.ff = free_field
@@ -423,6 +434,82 @@ class Solid2D:
         if self.dashpot and self.momentum == "symmetric":
             self._static_pass()
             self._hold_base()
+            self._setup_base_share()
+
+    def _setup_base_share(self):
+        """The symmetric form's discrete interface measure: the force its stress sum puts on
+        each particle under a uniform unit stress (sigma_xy = 1 for x, sigma_yy = 1 for y) is
+        that particle's share b_i [m] of the base's traction, by the energy-dual argument (the
+        internal forces' work under a uniform stress is the boundary traction's). It is not
+        the base row's alone: with CSPM at kh 2.5 a dp-wide column carries 1.413 / -0.329 /
+        -0.080 / -0.004 dp on its lowest four rows, with SPH 0.917 / 0.084 dp on two (each
+        column's shares add up to dp). The dashpots act on the interface velocity this measure
+        defines, v_s = sum_col b_i v_i / dp, and their traction reaches each particle as b_i t
+        (see assign_boundary_stress). The shares are a property of the lattice and the
+        operator at a straight base, taken from the base column furthest from the sides (a
+        side's rollers change the uniform-stress forces near it; images carry the uniform
+        stress) and given to every column."""
+        from .errors import ConfigError
+        n, dp = self.n_own, self.dp
+        sig_keep, sig0_keep = self.sigma.to_numpy(), self.sigma0.to_numpy()
+        x = self.ps.x.to_numpy()[:n].astype(float)
+        flags = self.ps.flags.to_numpy()[:n]
+        vol = self.ps.vol.to_numpy()[:n].astype(float)
+        base = (flags & FLAG_DASHPOT) != 0
+        y0 = x[base, 1].min()
+        x_base = np.sort(x[base, 0])
+        x_mid = x_base[np.argmin(np.abs(x_base - 0.5 * (x_base[0] + x_base[-1])))]
+        row = np.rint((x[:, 1] - y0) / dp).astype(int)
+        col = np.rint((x[:, 0] - x_base[0]) / dp).astype(int)
+        mid = np.abs(x[:, 0] - x_mid) < 1e-6 * dp
+        rows = int(np.ceil(self.grid.support / dp)) + 1
+        f = np.zeros((n, 2))
+        share = np.zeros((rows, 2))
+        for c, (a, b) in enumerate(((0, 1), (1, 1))):
+            unit = np.zeros_like(sig_keep)
+            unit[:, a, b] = unit[:, b, a] = 1.0
+            self.sigma.from_numpy(unit)
+            self.sigma0.from_numpy(unit)      # mirror images then carry it too
+            self._static_pass()
+            self._forces_now(f)
+            for r in range(rows):
+                k = np.nonzero(mid & (row == r))[0]
+                share[r, c] = f[k[0], c] * vol[k[0]] if len(k) else 0.0
+        self.sigma.from_numpy(sig_keep)
+        self.sigma0.from_numpy(sig0_keep)
+        self._static_pass()
+        total = share.sum(axis=0)
+        if not np.allclose(total, dp, rtol=1e-2):
+            raise ConfigError(f"the compliant base: the base column at x = {x_mid:g} m carries "
+                              f"{total[0] / dp:.4f} / {total[1] / dp:.4f} of its interface "
+                              f"(x / y, 1 expected): the body must be at least "
+                              f"{2 * rows * dp:g} m deep and wide there")
+        zone = (row >= 0) & (row < rows) & (col >= 0) & (col <= col[base].max()) & \
+            np.any(np.abs(share[np.clip(row, 0, rows - 1)]) > 0.0, axis=1)
+        b = np.zeros((self.ps.n, 2))
+        b[:n][zone] = share[row[zone]]
+        dcol = np.full(self.ps.n, -1, np.int32)
+        dcol[:n][zone] = col[zone]
+        self.dash_b.from_numpy(b.astype(sig_keep.dtype))
+        self.dash_col.from_numpy(dcol)
+        self.n_col[None] = int(col[base].max()) + 1
+        self.base_share_rows = share / dp
+
+    @ti.kernel
+    def _forces_now(self, out: ti.types.ndarray()):
+        for i in range(self.n_own):
+            f = self.stress_force(i)
+            out[i, 0] = f[0]
+            out[i, 1] = f[1]
+
+    @ti.func
+    def base_traction(self, c, dt):
+        """The symmetric form's dashpot traction on base column c at the end of the step
+        (implicit): t = -Z v_s(new), v_s = col_v / dp the interface velocity of the column's
+        velocities before the dashpots, each particle then moved by dt b_i t / m_i, so
+        v_s(new) = v_s / (1 + dt Z sum b_i^2 / (m_i dp))."""
+        Z = ti.Vector([self.Zs, self.Zp])
+        return -Z * self.col_v[c] / self.dp / (1.0 + dt * Z * self.col_w[c] / self.dp)
 
     @ti.kernel
     def _hold_base(self):
@@ -916,14 +1003,28 @@ class Solid2D:
         # a few flops per particle: serial on the launching thread, which is cheaper than
         # waking the worker threads (~0.1 ms per parallel loop on a virtual machine); serial
         # always where it spreads the plastic strain to the nonlocal grid (summation order)
+        if ti.static(self.base_share):
+            # each base column's interface velocity before the dashpots, serially (the
+            # summation order fixed, so the results are the same on any thread count)
+            ti.loop_config(serialize=True)
+            for c in range(self.n_col[None]):
+                self.col_v[c] = ti.Vector.zero(float, 2)
+                self.col_w[c] = ti.Vector.zero(float, 2)
+            ti.loop_config(serialize=True)
+            for i in range(self.n_own):
+                c = self.dash_col[i]
+                if c >= 0:
+                    b = self.dash_b[i]
+                    self.col_v[c] += b * (self.ps.v[i] + dt * self.acc[i])
+                    self.col_w[c] += b * b / self.mass_of(i)
         ti.loop_config(serialize=ti.static(self.serial_update or self.has_soft))
         for i in range(self.n_own):
             fl = self.ps.flags[i]
             v = self.ps.v[i] + dt * self.acc[i]
-            if ti.static(self.dashpot and self.momentum == "symmetric"):
-                if fl & FLAG_DASHPOT:
-                    k = dt / (self.rho_of(i) * self.dp)
-                    v = ti.Vector([v[0] / (1.0 + k * self.Zs), v[1] / (1.0 + k * self.Zp)])
+            if ti.static(self.base_share):
+                c = self.dash_col[i]
+                if c >= 0:
+                    v += dt * self.dash_b[i] * self.base_traction(c, dt) / self.mass_of(i)
                     self.acc[i] = (v - self.ps.v[i]) / dt
             if ti.static(self.has_ff):
                 if fl & FLAG_FREEFIELD:
@@ -1106,17 +1207,25 @@ class Solid2D:
             # symmetric form's implicit dashpots
             abc = (v1 - v0) / dt - (ai + ac + av - c * vr0)
             self.e_sum[_E["W_bc"]] += dt * m * abc.dot(vb)
-            if ti.static(self.dashpot):
+            if ti.static(self.dashpot and self.momentum == "difference"):
                 if self.ps.flags[i] & FLAG_DASHPOT:
-                    # the traction at the time level the solver applies it: the step's start
-                    # (the difference form's assigned stress, from v_old) or its end (the
-                    # symmetric form's implicit dashpots), on the mean velocity
-                    vgt, vt = vg0, v0
-                    if ti.static(self.momentum == "symmetric"):
-                        vgt, vt = vg1, v1
-                    self.e_sum[_E["W_in"]] += dt * self.dp * self.Zs * vgt * vb[0]
-                    self.e_sum[_E["E_rad"]] += dt * self.dp * (self.Zs * vt[0] * vb[0] +
-                                                               self.Zp * vt[1] * vb[1])
+                    # the traction at the time level the solver applies it, the step's start
+                    # (the assigned stress, from v_old), on the mean velocity
+                    self.e_sum[_E["W_in"]] += dt * self.dp * self.Zs * vg0 * vb[0]
+                    self.e_sum[_E["E_rad"]] += dt * self.dp * (self.Zs * v0[0] * vb[0] +
+                                                               self.Zp * v0[1] * vb[1])
+            if ti.static(self.base_share):
+                col = self.dash_col[i]
+                if col >= 0:
+                    # the symmetric form's: the column's interface velocity at the step's end
+                    # (implicit), in absolute terms, on this particle's share and mean velocity
+                    Z = ti.Vector([self.Zs, self.Zp])
+                    vs = self.col_v[col] / self.dp / (1.0 + dt * Z * self.col_w[col] / self.dp) \
+                        + ti.Vector([vg1, 0.0])
+                    b = self.dash_b[i]
+                    self.e_sum[_E["W_in"]] += dt * self.Zs * vg1 * b[0] * vb[0]
+                    self.e_sum[_E["E_rad"]] += dt * (self.Zs * vs[0] * b[0] * vb[0] +
+                                                     self.Zp * vs[1] * b[1] * vb[1])
 
     @ti.kernel
     def _energy_ke(self, vg: float):
@@ -1297,6 +1406,8 @@ class Solid2D:
             fs.append(self.e_open)
         if self.has_ff:
             fs.append(self.ff.node)
+        if self.base_share:
+            fs += [self.dash_b, self.dash_col]
         fs += [f for f in (ps.stress, ps.stress_zz) if f is not None] + list(ps.extra.values())
         return fs
 
