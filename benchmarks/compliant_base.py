@@ -167,7 +167,8 @@ def part_reflection(out: Path, dps):
     for dp in dps:
         for method, kh, form in (("cspm", 2.0, "auto"), ("cspm", 2.5, "auto"),
                                  ("cspm", 2.9, "auto"), ("sph", 2.5, "auto"),
-                                 ("cspm", 2.5, "symmetric"), ("sph", 2.5, "symmetric")):
+                                 ("cspm", 2.5, "symmetric"), ("sph", 2.5, "symmetric"),
+                                 ("cspm", 2.0, "symmetric"), ("cspm", 2.9, "symmetric")):
             r = pulse_reflection(dp, kh, method, work=out, momentum=form)
             rows.append(r)
             print(f"reflection dp {dp:g} kh {kh:g} {method} {r['form']}: R = {r['R']:.4f} (first "
@@ -577,8 +578,9 @@ def part_level(out: Path, dps):
 def part_farfield(out: Path, dps, extra=(0.0, 30.0)):
     """The main job's slope with elastic materials on rock (outcrop input), free-field sides or
     rollers, the foundation as it is or ``extra`` m longer on the left: eta of the surface
-    velocity 2 m from each side (the toe side on the 6 m foundation, the crest side on the 18 m
-    column) against the exact 1D column of that side."""
+    velocity (relative to the outcrop) and of the absolute acceleration 2 m from each side (the
+    toe side on the 6 m foundation, the crest side on the 18 m column) against the exact 1D
+    column of that side."""
     import dataclasses
     from taichi_sph import model as mdl
     from taichi_sph.config import RunOptions
@@ -616,12 +618,19 @@ def part_farfield(out: Path, dps, extra=(0.0, 30.0)):
                                            base_density=ROCK["base_density"], input="outcrop",
                                            t_end=mo.duration)
                     p = res["probes"][name]
-                    row[name.replace(" ", "_")] = eta(ex["t"], ex["surface_v_rel"], p["t"],
-                                                      p["v"][:, 0], t_end=mo.duration)
+                    key = name.replace(" ", "_")
+                    row[key] = eta(ex["t"], ex["surface_v_rel"], p["t"], p["v"][:, 0],
+                                   t_end=mo.duration)
+                    # the absolute acceleration, the measure of the level ground's checks
+                    row[key + "_a"] = eta(ex["t"], ex["surface_a_abs"], p["t"], p["a"][:, 0],
+                                          t_end=mo.duration)
                 rows.append(row)
                 print(f"far field dp {dp:g}, foundation +{L:g} m, {sides} sides: eta toe side "
-                      f"{row['toe_side']:.3g}, crest side {row['crest_side']:.3g}", flush=True)
-    write_csv(out / "farfield.csv", rows, ["dp", "extra_m", "sides", "toe_side", "crest_side"])
+                      f"{row['toe_side']:.3g} (v relative) / {row['toe_side_a']:.3g} (a "
+                      f"absolute), crest side {row['crest_side']:.3g} / {row['crest_side_a']:.3g}",
+                      flush=True)
+    write_csv(out / "farfield.csv", rows, ["dp", "extra_m", "sides", "toe_side", "crest_side",
+                                           "toe_side_a", "crest_side_a"])
 
 
 def part_cost(out: Path, dp: float, steps: int = 400, repeats: int = 5):

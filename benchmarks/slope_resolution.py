@@ -48,6 +48,8 @@ VARIANTS = {
     "cfl0.35": {"cfl": 0.35},
     "no_settle": {"t_settle": 0.0},
     "settle3": {"t_settle": 3.0},
+    # on after the shaking until the slide has stopped (it does within 25 s at dp >= 0.25 m)
+    "to_rest": {"t_after": 25.0},
 }
 
 FIELDS = ["variant", "overrides", "dp", "n_particles", "u_2s", "u_4s", "u_8s", "u_end",

@@ -461,7 +461,8 @@ class Solid2D:
         x_mid = x_base[np.argmin(np.abs(x_base - 0.5 * (x_base[0] + x_base[-1])))]
         row = np.rint((x[:, 1] - y0) / dp).astype(int)
         col = np.rint((x[:, 0] - x_base[0]) / dp).astype(int)
-        mid = np.abs(x[:, 0] - x_mid) < 1e-6 * dp
+        # (by lattice index: a Lagrangian body has moved a little while it settled)
+        mid = col == int(np.rint((x_mid - x_base[0]) / dp))
         rows = int(np.ceil(self.grid.support / dp)) + 1
         f = np.zeros((n, 2))
         share = np.zeros((rows, 2))
