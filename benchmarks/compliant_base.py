@@ -124,11 +124,12 @@ def pulse_reflection(dp: float, kh: float, method: str = "cspm", work: Path | No
                 t=tp, v_abs=v_abs)
 
 
-def run_ground(profile: Path, dp: float, kh: float, inp: str, t_end=None, work=None) -> dict:
+def run_ground(profile: Path, dp: float, kh: float, inp: str, t_end=None, work=None,
+               momentum: str = "auto") -> dict:
     from taichi_sph.config import Ground2DConfig, RunOptions
     from taichi_sph.scenes import ground_2d as g
     cfg = Ground2DConfig(dp=dp, kh=kh, material="elastic", damping=0.0, profile=str(profile),
-                         input=inp, t_end=t_end, frame_dt=5.0)
+                         input=inp, t_end=t_end, frame_dt=5.0, momentum=momentum)
     site = g.load_site(cfg)
     motion = g.load_motion(None, "auto", None, None, None)
     res = g.simulate(cfg, RunOptions(progress=False), motion=motion, site=site)
@@ -250,21 +251,22 @@ def part_stability(out: Path, dp: float):
     rows = []
     from taichi_sph.motion import default_motion
     T = default_motion().duration + 20.0
-    for kh in (2.0, 2.5, 2.9):
+    for kh, form in ((2.0, "auto"), (2.5, "auto"), (2.9, "auto"), (2.0, "symmetric"),
+                     (2.5, "symmetric"), (2.9, "symmetric")):
         t1 = time.perf_counter()
-        r = run_ground(PROFILE, dp, kh, "outcrop", t_end=T)
+        r = run_ground(PROFILE, dp, kh, "outcrop", t_end=T, momentum=form)
         res = r["res"]
         p = res["probes"]["B"]
         late = p["t"] > p["t"][-1] - 5.0
         vmax = float(np.abs(p["v"][:, 0]).max())
         vlate = float(np.abs(p["v"][late, 0]).max())
         finite = all(np.isfinite(fr[1]["v"]).all() for fr in res["frames"])
-        rows.append(dict(dp=dp, kh=kh, t_end=T, v_max=vmax, v_last5s=vlate,
+        rows.append(dict(dp=dp, kh=kh, form=form, t_end=T, v_max=vmax, v_last5s=vlate,
                          ratio=vlate / vmax, finite=finite, wall_s=time.perf_counter() - t1))
-        print(f"stability dp {dp:g} kh {kh:g}: |v_B| max {vmax:.3g} m/s, last 5 s "
+        print(f"stability dp {dp:g} kh {kh:g} {form}: |v_B| max {vmax:.3g} m/s, last 5 s "
               f"{vlate:.3g} m/s (ratio {vlate / vmax:.3g}), finite {finite}", flush=True)
-    write_csv(out / "stability.csv", rows, ["dp", "kh", "t_end", "v_max", "v_last5s", "ratio",
-                                            "finite", "wall_s"])
+    write_csv(out / "stability.csv", rows, ["dp", "kh", "form", "t_end", "v_max", "v_last5s",
+                                            "ratio", "finite", "wall_s"])
 
 
 #: the energy account's terms in the table, J per m2 of base

@@ -405,6 +405,37 @@ def test_given_a_compliant_base_then_the_structure_settles_on_it_rigid_and_then_
     assert np.isfinite(v).all()
 
 
+@pytest.mark.slow
+def test_given_the_main_jobs_slope_on_rock_then_the_settled_body_takes_its_base_shares(ti64):
+    """The symmetric form's base shares (Solid2D._setup_base_share) found on a section that has
+    moved sideways while it settled: each base column carries its interface (the shares add up
+    to dp) and the CSPM profile is the lattice's (1.413 / -0.329 / -0.080 / -0.004 dp at kh
+    2.5, to the settling's 1e-3)."""
+    from taichi_sph.motion import GroundMotion
+    from taichi_sph.scenes import model_2d
+    from taichi_sph.scenes import slope_collapse as sc
+    m = dataclasses.replace(mdl.load(MODELS / "slope_on_rock.toml"), dp=1.0)
+    cfg, _ = _short(m, render=False)
+    st = model_2d.structure(m, cfg)
+    t = np.arange(0, 1.0, 0.01)
+    b = sc.build(cfg, GroundMotion(np.zeros_like(t), 0.01), structure=st)
+    s, dt = b["solver"], b["dt"]
+    x0 = s.ps.x.to_numpy().copy()
+    s.begin_stage(-1.0, cfg.settle_damping, recording=False)
+    for _ in range(int(0.5 / dt)):
+        s.step(dt)
+    moved = np.abs(s.ps.x.to_numpy()[:, 0] - x0[:, 0]).max()
+    assert moved > 1e-6 * cfg.dp, moved
+    s.begin_stage(0.0, 0.0, recording=True, origin=True)
+    s.release_base()
+    share = s.base_share_rows
+    assert np.allclose(share.sum(axis=0), 1.0, atol=1e-3), share
+    assert np.allclose(share[:4, 0], [1.413, -0.329, -0.080, -0.004], atol=2e-3), share
+    col = s.dash_col.to_numpy()[:s.n_own]
+    assert s.n_col[None] == int(round(cfg.length / cfg.dp)) + 1
+    assert (np.bincount(col[col >= 0]) == 4).all()
+
+
 def test_given_free_field_sides_on_a_broken_side_column_then_the_structure_is_refused(tmp_path):
     """A notch in the left side (no particle at x = 0 between y = 5 and 6 m): one error naming
     the file and the side, before anything is built."""
