@@ -585,11 +585,14 @@ class Solid2D:
         stress acts as a traction. The symmetric form conserves momentum pair by pair, so no
         assigned stress can push on the body (its natural condition is traction-free, and the
         dashpot stress would enter the particle's own acceleration with the wrong sign); there
-        the half-space acts as an external force on each dashpot particle, the traction times
-        its share dp of the interface, t = -(Z_s v_x, Z_p v_y) + t0, integrated implicitly
-        (v = (v + dt a) / (1 + dt Z / (rho dp)), stable at any impedance), with the at-rest
-        part t0 the reaction the particle needs (``f_eq``, set by :meth:`hold_base`, which
-        :meth:`release_base` calls). The energy the traction brings in and radiates, in
+        the half-space acts as an external force on the interface the form's own stress sum
+        defines: each particle's share b_i of it (:meth:`_setup_base_share`, over the lowest
+        rows), the traction t = -(Z_s v_s,x, Z_p v_s,y) on each column's interface velocity
+        v_s = sum b_i v_i / dp, integrated implicitly (:meth:`base_traction`, stable at any
+        impedance), each particle moved by dt b_i t / m_i; with a linear velocity profile v_s
+        is the velocity dp/2 under the lowest row (CSPM), the bottom of the lowest cells. The
+        at-rest part is the reaction the base row needs (``f_eq``, set by :meth:`hold_base`,
+        which :meth:`release_base` calls). The energy the traction brings in and radiates, in
         absolute velocities: :meth:`energy` (a solver built with ``energy=True``)."""
         if ti.static(self.dashpot and self.momentum == "difference"):
             if self.ps.flags[i] & FLAG_DASHPOT:
@@ -1273,7 +1276,11 @@ class Solid2D:
         absolute velocity v_b = (v_old + v_new) / 2 + v_g,mid e_x:
 
             W_in  = sum_steps dt sum_base dp Z_s v_g,mid v_b,x,
-            E_rad = sum_steps dt sum_base dp (Z_s v_b,x^2 + Z_p v_b,y^2).
+            E_rad = sum_steps dt sum_base dp (Z_s v_b,x^2 + Z_p v_b,y^2)
+
+        (the difference form; the symmetric form's: over the base zone, each particle's share
+        b_i in place of dp and its column's interface velocity at the step's end in place of
+        its own where the traction reads it, v_b staying the particle's mean velocity).
 
         The body's energy, counted from the geostatic state:
 
