@@ -504,13 +504,18 @@ class Solid2D:
             out[i, 1] = f[1]
 
     @ti.func
-    def base_traction(self, c, dt):
-        """The symmetric form's dashpot traction on base column c at the end of the step
-        (implicit): t = -Z v_s(new), v_s = col_v / dp the interface velocity of the column's
-        velocities before the dashpots, each particle then moved by dt b_i t / m_i, so
-        v_s(new) = v_s / (1 + dt Z sum b_i^2 / (m_i dp))."""
+    def base_velocity(self, c, dt):
+        """Base column c's interface velocity at the end of the step (relative to the frame):
+        v_s = col_v / dp from the column's velocities before the dashpots, each particle then
+        moved by dt b_i t / m_i with t = -Z v_s(new), so v_s(new) = v_s / (1 + dt Z sum b_i^2 /
+        (m_i dp))."""
         Z = ti.Vector([self.Zs, self.Zp])
-        return -Z * self.col_v[c] / self.dp / (1.0 + dt * Z * self.col_w[c] / self.dp)
+        return self.col_v[c] / self.dp / (1.0 + dt * Z * self.col_w[c] / self.dp)
+
+    @ti.func
+    def base_traction(self, c, dt):
+        """The symmetric form's dashpot traction on base column c (implicit): -Z v_s(new)."""
+        return -ti.Vector([self.Zs, self.Zp]) * self.base_velocity(c, dt)
 
     @ti.kernel
     def _hold_base(self):
@@ -1223,9 +1228,7 @@ class Solid2D:
                 if col >= 0:
                     # the symmetric form's: the column's interface velocity at the step's end
                     # (implicit), in absolute terms, on this particle's share and mean velocity
-                    Z = ti.Vector([self.Zs, self.Zp])
-                    vs = self.col_v[col] / self.dp / (1.0 + dt * Z * self.col_w[col] / self.dp) \
-                        + ti.Vector([vg1, 0.0])
+                    vs = self.base_velocity(col, dt) + ti.Vector([vg1, 0.0])
                     b = self.dash_b[i]
                     self.e_sum[_E["W_in"]] += dt * self.Zs * vg1 * b[0] * vb[0]
                     self.e_sum[_E["E_rad"]] += dt * (self.Zs * vs[0] * b[0] * vb[0] +
