@@ -41,8 +41,12 @@ WINDOWS = ("arias", "whole")
 #: [base] types: the lowest row moves with the input, or Lysmer-Kuhlemeyer dashpots of an elastic
 #: half-space (vs, density, poisson) with outcrop input
 BASES = ("rigid", "compliant")
-#: [sides] types: rollers (the side columns follow the base horizontally), or free-field columns
-SIDES = ("roller", "free-field")
+#: [sides] types: rollers (the side columns follow the base horizontally), free-field columns, or
+#: mirror images (a laterally repeating ground; fixed particles only)
+SIDES = ("roller", "free-field", "mirror")
+#: [model] particles: Lagrangian (they move with the material: slopes, collapse) or fixed on their
+#: lattice (small strain, the paper's Cases 1-3: level grounds and wave propagation)
+PARTICLES = ("lagrangian", "fixed")
 TABLES = ("model", "material", "region", "base", "sides", "motion", "analysis", "output",
           "numerics")
 
@@ -50,6 +54,9 @@ TABLES = ("model", "material", "region", "base", "sides", "motion", "analysis", 
 NUMERICS = ("cfl", "capture_eps", "capture_relative", "viscosity_alpha", "viscosity_beta",
             "art_stress", "jaumann", "rebuild_every", "sort_every", "skin", "pair_lists",
             "softening_length", "softening_strain", "nonlocal_m", "gravity", "settle_damping")
+#: [numerics] keys of a fixed-particle ground: Ground2DConfig fields
+GROUND_NUMERICS = ("cfl", "viscosity_alpha", "viscosity_beta", "momentum", "laplacian_alpha",
+                   "dispersion", "hyper_alpha", "dispersion_plastic", "balance", "gravity")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,6 +150,7 @@ class Model:
     render: bool = True
     field: str = "plastic_strain"
     numerics: tuple = ()
+    particles: str = "lagrangian"
     source: str = "<model>"
 
     def material(self, name) -> Material:
@@ -156,6 +164,10 @@ class Model:
         read (the structure's width: the stability criterion's noise floor); the slope fields
         keep their defaults where they fit the width, else a placeholder that does."""
         from .config import SlopeConfig
+        if self.particles == "fixed":
+            raise ConfigError(f"{self.source}: particles = 'fixed' (a level ground on its "
+                              f"lattice) cannot slide: fos, yield-acc and sweeps take Lagrangian "
+                              f"sections (particles = 'lagrangian', the default)")
         soft = {m.softening for m in self.materials if m.model != "elastic"}
         law = "nonlocal" if "nonlocal" in soft else "paper" if "paper" in soft else "none"
         xs = [p[0] for r in self.regions for p in r.polygon]
@@ -345,7 +357,9 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
     kw["kh"] = m.get("kh", float, 2.5, check=lambda v: None if 1.0 <= v <= 4.0
                      else f"must be in [1, 4], got {v:g}")
     kw["method"] = m.get("method", str, "cspm", check=_one_of(METHODS))
+    kw["particles"] = m.get("particles", str, "lagrangian", check=_one_of(PARTICLES))
     m.done()
+    fixed = kw["particles"] == "fixed"
 
     mats = data.get("material")
     if not isinstance(mats, list) or not mats:
@@ -405,8 +419,13 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
         kw["base_input"] = inp
     if "sides" in data:
         t = _Table(src, "[sides]", data["sides"])
-        kw["sides"] = t.get("type", str, "roller", check=_one_of(SIDES))
+        kw["sides"] = t.get("type", str, "mirror" if fixed else "roller", check=_one_of(SIDES))
+        if kw["sides"] == "mirror" and not fixed:
+            raise t.err("type", "'mirror' (a laterally repeating ground) needs particles = "
+                                "'fixed' in [model]")
         t.done()
+    elif fixed:
+        kw["sides"] = "mirror"
     if "motion" in data:
         t = _Table(src, "[motion]", data["motion"])
         f = t.get("file", str)
@@ -426,6 +445,10 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
         t.done()
     if "analysis" in data:
         t = _Table(src, "[analysis]", data["analysis"])
+        for key in ("settle", "after"):
+            if fixed and key in data["analysis"]:
+                raise t.err(key, "not used with particles = 'fixed' (the ground starts in its "
+                                 "geostatic state and the run ends with the record or t_end)")
         kw["settle"] = t.get("settle", float, 1.0, check=_nonneg)
         kw["after"] = t.get("after", float, 1.0, check=_nonneg)
         kw["damping"] = t.get("damping", float, 0.2, check=_nonneg)
@@ -455,11 +478,12 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
     kw["probes"] = tuple(probes)
     if "numerics" in data:
         t = _Table(src, "[numerics]", data["numerics"])
-        from .config import SlopeConfig
-        types = {f.name: f.type for f in dataclasses.fields(SlopeConfig)}
+        from .config import Ground2DConfig, SlopeConfig
+        types = {f.name: str(f.type) for f in dataclasses.fields(
+            Ground2DConfig if fixed else SlopeConfig)}
         nums = []
-        for key in NUMERICS:
-            kind = {"int": int, "bool": bool}.get(str(types[key]), float)
+        for key in GROUND_NUMERICS if fixed else NUMERICS:
+            kind = {"int": int, "bool": bool, "str": str}.get(types[key], float)
             v = t.get(key, kind)
             if v is not None:
                 nums.append((key, v))
@@ -467,11 +491,19 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
         kw["numerics"] = tuple(nums)
     model = Model(**kw)
     check_geometry(model)
-    try:                                        # the numerical settings' own ranges
+    check_settings(model)
+    return model
+
+
+def check_settings(model: Model):
+    """The numerical settings' own ranges (and a fixed-particle ground's layers)."""
+    if model.particles == "fixed":
+        ground_config(model)
+        return
+    try:
         model.slope_config()
     except ConfigError as e:
-        raise ConfigError(f"{src}: [numerics]/[analysis]: {e}") from None
-    return model
+        raise ConfigError(f"{model.source}: [numerics]/[analysis]: {e}") from None
 
 
 # ------------------------------------------------------------------------------ geometry
@@ -586,3 +618,95 @@ def overburden_depth(model, x, rho, polys=None):
                 w = sum(s[2] * (s[1] - max(s[0], y)) for s in above)
                 depth[i] = w / rho[i]
     return depth
+
+
+# ------------------------------------------------------------------------------ fixed particles
+
+def ground_config(model: Model) -> dict:
+    """A fixed-particle model (``particles = "fixed"``) as the 2D ground's configuration:
+    ``dict(cfg=Ground2DConfig, profile=SoilProfile or None, origin=(x0, y0), probes={name:
+    (x, y)} relative to the origin)``. The section must be a rectangle of horizontal layers
+    (every region a rectangle across the whole width), its width and height whole multiples of
+    dp; the materials all elastic or all Mohr-Coulomb without softening or a dilation angle of
+    their own (the ground's return map is associated). One region on a rigid base is the
+    uniform ground of the configuration; layers, or a compliant base under outcrop input, a
+    profile of the same layers (the soil column's format in memory)."""
+    import shapely
+    from .config import Ground2DConfig
+    from .soil_profile import Base, Layer, SoilProfile
+    src = model.source
+    polys = _polygons(model)
+    union = shapely.union_all(polys)
+    x0, y0, x1, y1 = union.bounds
+    scale = max(abs(c) for c in union.bounds) or 1.0
+    W, H = x1 - x0, y1 - y0
+    if abs(union.area - W * H) > 1e-9 * scale ** 2:
+        raise ConfigError(f"{src}: particles = 'fixed' needs the regions to fill a rectangle "
+                          f"(a level ground of horizontal layers): they cover {union.area:.6g} "
+                          f"of its {W * H:.6g} m^2")
+    layers = []
+    for r, p in zip(model.regions, polys):
+        bx0, by0, bx1, by1 = p.bounds
+        if abs(bx0 - x0) > TOL or abs(bx1 - x1) > TOL or \
+                abs(p.area - (bx1 - bx0) * (by1 - by0)) > 1e-9 * scale ** 2:
+            raise ConfigError(f"{src}: region {r.name!r}: with particles = 'fixed' every region "
+                              f"is a horizontal layer, a rectangle across the whole width "
+                              f"(x from {x0:g} to {x1:g} m)")
+        layers.append((by1, by0, r))
+    layers.sort(key=lambda t: -t[0])                   # top down
+    for name, L in (("width", W), ("height", H)):
+        n = L / model.dp
+        if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 2:
+            raise ConfigError(f"{src}: [model].dp: with particles = 'fixed' dp = {model.dp:g} m "
+                              f"must divide the ground's {name} {L:g} m into whole intervals "
+                              f"(at least 2)")
+    mats = [model.material(r.material) for _, _, r in layers]
+    kinds = {m.model for m in mats}
+    if len(kinds) > 1:
+        raise ConfigError(f"{src}: with particles = 'fixed' the layers are all elastic or all "
+                          f"Mohr-Coulomb, got both")
+    for m in mats:
+        if m.model == "mohr-coulomb" and m.softening != "none":
+            raise ConfigError(f"{src}: material {m.name!r}.softening: with particles = 'fixed' "
+                              f"the ground's Mohr-Coulomb law has no softening (use 'none')")
+        if m.model == "mohr-coulomb" and m.psi is not None and m.psi != m.phi:
+            raise ConfigError(f"{src}: material {m.name!r}.psi: with particles = 'fixed' the "
+                              f"ground's flow rule is associated (psi = phi): leave psi out")
+
+    def vs_of(m):
+        return m.vs if m.vs is not None else math.sqrt(m.lame()["G"] / m.density)
+
+    mc = "mohr-coulomb" in kinds
+    outcrop = model.base == "compliant" and model.base_input == "outcrop"
+    boundary, sides = ("mirror", "roller") if model.sides == "mirror" else ("paper", model.sides)
+    kw = dict(method=model.method, dp=model.dp, kh=model.kh, width=W, height=H,
+              material="mohr-coulomb" if mc else "elastic", damping=model.damping,
+              motion=model.motion, motion_format=model.motion_format,
+              motion_units=model.motion_units, motion_dt=model.motion_dt, pga=model.pga,
+              t_end=model.t_end, frame_dt=model.frame_dt, boundary=boundary, sides=sides,
+              input="outcrop" if outcrop else "within")
+    profile = None
+    if len(layers) == 1 and not outcrop:
+        m = mats[0]
+        kw.update(vs=vs_of(m), density=m.density, nu=m.nu)
+        if mc:
+            kw.update(cohesion=m.cohesion, phi=m.phi)
+    else:
+        try:
+            lys = [Layer(thickness=top - bot, vs=vs_of(m), density=m.density, poisson=m.nu,
+                         name=r.name, cohesion=m.cohesion if mc else None,
+                         phi=m.phi if mc else None)
+                   for (top, bot, r), m in zip(layers, mats)]
+            base = Base("elastic", vs=model.base_vs, density=model.base_density,
+                        poisson=model.base_poisson) if model.base == "compliant" else Base("rigid")
+            profile = SoilProfile(tuple(lys), base, name=model.name)
+        except ConfigError as e:
+            raise ConfigError(f"{src}: {e}") from None
+        kw.update(profile=src, height=H)
+    kw.update(dict(model.numerics))
+    try:
+        cfg = Ground2DConfig(**kw)
+    except ConfigError as e:
+        raise ConfigError(f"{src}: [numerics]/[analysis]: {e}") from None
+    probes = {p.name: (p.x - x0, p.y - y0) for p in model.probes}
+    return dict(cfg=cfg, profile=profile, origin=(x0, y0), probes=probes)

@@ -340,7 +340,7 @@ def _cli(kind, argv):
             mdl.check_geometry(model)
         cfg = model.slope_config()
         out = a.out if a.out != "renders/<model name>" else f"renders/{model.name}/{name}"
-        opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=out,
+        opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision or "f32", out=out,
                           progress=False)
     elif argv[0] == "slope_collapse":
         p = sc.parser()

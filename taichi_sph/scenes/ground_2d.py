@@ -69,8 +69,12 @@ def load_site(cfg: Ground2DConfig) -> Site:
     if cfg.profile is None:
         return Site(cfg.height)
     from ..soil_profile import load_profile
-    pr = load_profile(cfg.profile)
-    src = cfg.profile
+    return site_of(cfg, load_profile(cfg.profile), cfg.profile)
+
+
+def site_of(cfg: Ground2DConfig, pr, src: str) -> Site:
+    """The site of a layered ground from its profile ``pr`` (read from ``src``), checked
+    against the configuration (its spacing and input)."""
     for k, ly in enumerate(pr.layers, 1):
         if ly.damping:
             raise ConfigError(f"{src}: layers[{k}].damping = {ly.damping:g}: the 2D ground's "
@@ -135,9 +139,12 @@ def properties(cfg: Ground2DConfig, site: Site, y: np.ndarray) -> dict:
     return dict(rho=rows["rho"][j], G=rows["G"][j], nu=rows["nu"][j], sv=sv)
 
 
-def build(cfg: Ground2DConfig, motion, site: Site | None = None, energy: bool = False):
+def build(cfg: Ground2DConfig, motion, site: Site | None = None, energy: bool = False,
+          probes: dict | None = None):
     """The solver and what a run needs; ``energy``: with the solver's energy accounting
-    (``solid2d.Solid2D.energy``, compiled only then)."""
+    (``solid2d.Solid2D.energy``, compiled only then); ``probes``: {name: (x, y)} [m], each
+    the particle nearest to it (None: ``B`` at the surface middle, and ``L``, ``R`` 2 m
+    inside the sides with boundary ``paper``)."""
     from ..materials import LinearElastic, MohrCoulomb
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
@@ -161,11 +168,16 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None, energy: bool = 
         flags[bottom] = FLAG_FIXED
     else:                           # the corners keep their roller (v_y = 0 at a mirror side)
         flags[bottom] = FLAG_DASHPOT | (flags[bottom] & FLAG_ROLLER_Y)
-    probe_b = int(np.argmin(np.abs(x[:, 0] - cfg.width / 2) + np.where(top, 0.0, 1e9)))
-    probes = {"B": probe_b}
-    if cfg.boundary == "paper":     # the surface 2 m inside each side: is the far field free?
-        for name, xs in (("L", 2.0), ("R", cfg.width - 2.0)):
-            probes[name] = int(np.argmin(np.abs(x[:, 0] - xs) + np.where(top, 0.0, 1e9)))
+    if probes is None:
+        probe_b = int(np.argmin(np.abs(x[:, 0] - cfg.width / 2) + np.where(top, 0.0, 1e9)))
+        probes = {"B": probe_b}
+        if cfg.boundary == "paper":     # the surface 2 m inside each side: is the far field free?
+            for name, xs in (("L", 2.0), ("R", cfg.width - 2.0)):
+                probes[name] = int(np.argmin(np.abs(x[:, 0] - xs) + np.where(top, 0.0, 1e9)))
+    else:
+        probes = {name: int(np.argmin(np.hypot(x[:, 0] - px, x[:, 1] - py)))
+                  for name, (px, py) in probes.items()}
+        probe_b = next(iter(probes.values()))
     ghosts = None
     if cfg.boundary == "mirror":      # images beyond both roller sides, after the real particles
         xg, ghosts = wall_ghosts(x, [(0, 0.0), (0, cfg.width)], cfg.kh * cfg.dp)
@@ -314,11 +326,14 @@ def laplacian_of(cfg: Ground2DConfig) -> float:
 
 
 def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False, motion=None,
-             site: Site | None = None):
+             site: Site | None = None, probes: dict | None = None, origin=(0.0, 0.0)):
+    """Run the ground (``probes`` as :func:`build`); the frames' positions are written shifted
+    by ``origin`` [m] (the section's lower-left corner; the solver's lattice starts at 0)."""
     import taichi as ti
     motion = motion or load_motion(cfg.motion, cfg.motion_format, cfg.motion_units, cfg.motion_dt, cfg.pga)
     t0 = time.perf_counter()
-    m = build(cfg, motion, site)
+    m = build(cfg, motion, site, probes=probes)
+    shift = np.asarray(origin, float)
     solver, dt, n_steps = m["solver"], m["dt"], m["n_steps"]
     fr_every = every(cfg.frame_dt, dt)
     frames = []
@@ -331,7 +346,10 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
                      hint=hint)
         frames.append((step * dt, snap))
         if writer is not None:
-            writer.write_frame(step * dt, **{k: snap[k] for k in writer_fields(cfg)})
+            out = {k: snap[k] for k in writer_fields(cfg)}
+            if shift.any():
+                out["x"] = out["x"] + shift
+            writer.write_frame(step * dt, **out)
 
     grab(0)
     solver.step(dt)          # first step compiles
@@ -351,8 +369,9 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     tp = np.arange(nrec) * dt * m["rec_every"]
     rv, ra = solver.rec_v.to_numpy(), solver.rec_a.to_numpy()
     probes = {name: dict(t=tp, v=rv[:nrec, k].astype(float), a=ra[:nrec, k].astype(float),
-                         x=m["x"][i].tolist()) for k, (name, i) in enumerate(m["probes"].items())}
-    return dict(frames=frames, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall,
+                         x=(m["x"][i] + shift).tolist())
+              for k, (name, i) in enumerate(m["probes"].items())}
+    return dict(frames=frames, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall, origin=shift,
                 compile_s=compile_s, n_particles=m["n"], motion=motion, x0=m["x"],
                 balance=m["balance"], site=m["site"])
 
@@ -394,14 +413,21 @@ def writer_fields(cfg):
     return f
 
 
-def run(cfg: Ground2DConfig, opts: RunOptions) -> dict:
+def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, motion=None,
+        name: str = SCENE, probes: dict | None = None, origin=(0.0, 0.0),
+        config: dict | None = None) -> dict:
+    """Run and write OUT/NAME.h5 (+ XDMF) and OUT/NAME.png. A model file's ground gives its
+    ``site``, ``motion``, ``probes`` and ``origin`` (see :func:`simulate`) and its own
+    ``config`` record (stored beside the ground's configuration)."""
     from ..io import RunWriter
-    site = load_site(cfg)                 # a bad profile fails before the backend starts
-    motion = load_motion(cfg.motion, cfg.motion_format, cfg.motion_units, cfg.motion_dt, cfg.pga)
+    site = site or load_site(cfg)         # a bad profile fails before the backend starts
+    motion = motion or load_motion(cfg.motion, cfg.motion_format, cfg.motion_units,
+                                   cfg.motion_dt, cfg.pga)
     info = _backend.init(opts.arch, opts.threads, opts.precision)
     out = Path(opts.out)
     n = len(lattice(cfg, site.height)[0])
-    config = {"scene": cfg.to_dict(), "run": opts.to_dict(), "motion": motion.summary()}
+    config = {"scene": cfg.to_dict(), "run": opts.to_dict(), "motion": motion.summary(),
+              **(config or {})}
     if site.profile is not None:
         config["profile"] = site.profile.to_dict()
     config_json = json.dumps(config, default=str)
@@ -412,46 +438,49 @@ def run(cfg: Ground2DConfig, opts: RunOptions) -> dict:
               "boundary": ((), np.int8)}
     if cfg.material == "mohr-coulomb":
         fields["plastic_strain"] = ((), np.float64)
-    with RunWriter(out / f"{SCENE}.h5", SCENE, attrs, n, 2, frame_fields=fields) as w:
-        res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion, site=site)
-        for name, p in res["probes"].items():
-            w.write_probe(name, p["t"], p["v"], a=p["a"], x=p["x"])
+    with RunWriter(out / f"{name}.h5", SCENE, attrs, n, 2, frame_fields=fields) as w:
+        res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion, site=site,
+                       probes=probes, origin=origin)
+        for pname, p in res["probes"].items():
+            w.write_probe(pname, p["t"], p["v"], a=p["a"], x=p["x"])
         w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
                     compile_time_s=res["compile_s"], base=base_of(site), input=cfg.input,
                     height=site.height)
         exact = exact_reference(cfg, site, motion, res["n_steps"] * res["dt"])
-        if exact is not None:
+        if exact is not None and "B" in res["probes"]:
             res["exact"] = exact
             res["eta_exact"] = surface_eta(res, exact)
             w.set_attrs(eta_exact=res["eta_exact"])
         if res["balance"] is not None:
             w.set_attrs(**{f"balance_{k}": v for k, v in res["balance"].items()})
-    res["path"] = out / f"{SCENE}.h5"
-    res["png"] = plot(res, cfg, out)
+    res["path"] = out / f"{name}.h5"
+    res["png"] = plot(res, cfg, out, name)
     return res
 
 
-def plot(res, cfg, out: Path):
-    """Point-B velocity history and the plastic zone at the end of shaking."""
+def plot(res, cfg, out: Path, name: str = SCENE):
+    """The first probe's (Point B's) velocity history and the plastic zone at the end of
+    shaking."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    p = res["probes"]["B"]
+    pname, p = next(iter(res["probes"].items()))
     fig, axs = plt.subplots(2, 1, figsize=(9, 7), dpi=110)
     axs[0].plot(p["t"], p["v"][:, 0], lw=0.8, label=f"{cfg.method.upper()} dp={cfg.dp:g} kh={cfg.kh:g}")
     axs[0].set_xlabel("t [s]")
     frame = "outcrop" if cfg.input == "outcrop" else "base"
-    axs[0].set_ylabel(f"v_x at B (relative to the {frame}) [m/s]")
+    axs[0].set_ylabel(f"v_x at {pname} (relative to the {frame}) [m/s]")
     axs[0].grid(alpha=0.3)
     axs[0].legend()
     t_last, snap = res["frames"][-1]
     c = snap.get("plastic_strain", np.linalg.norm(snap["v"], axis=1))
-    sc = axs[1].scatter(snap["x"][:, 0], snap["x"][:, 1], c=c, s=6, cmap="inferno")
+    xy = snap["x"] + res.get("origin", 0.0)
+    sc = axs[1].scatter(xy[:, 0], xy[:, 1], c=c, s=6, cmap="inferno")
     fig.colorbar(sc, ax=axs[1], label="accumulated plastic strain" if "plastic_strain" in snap else "|v|")
     axs[1].set_aspect("equal")
     axs[1].set_title(f"t = {t_last:.2f} s")
     fig.tight_layout()
-    png = out / f"{SCENE}.png"
+    png = out / f"{name}.png"
     fig.savefig(png)
     plt.close(fig)
     return png

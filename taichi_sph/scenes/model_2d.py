@@ -77,6 +77,25 @@ def structure(model: mdl.Model, cfg):
                      dashpot=dashpot_of(model), sides=sides)
 
 
+def ground_structure(model: mdl.Model):
+    """What ``check`` draws of a fixed-particle model: the ground's lattice (in the model's
+    coordinates), its base row and side columns, the probes' particles, the base's dashpots."""
+    from types import SimpleNamespace
+    from ..particles import FLAG_FIXED, FLAG_ROLLER_X
+    from . import ground_2d as g2
+    cfg, site, origin, probes = ground_site(model)
+    x, _, _ = g2.lattice(cfg, site.height)
+    e = 1e-9
+    flags = np.zeros(len(x), np.int32)
+    flags[(x[:, 0] < e) | (x[:, 0] > cfg.width - e)] |= FLAG_ROLLER_X
+    flags[x[:, 1] < e] = FLAG_FIXED
+    if probes is None:
+        probes = {"B": (cfg.width / 2, site.height)}
+    idx = {n: int(np.argmin(np.hypot(x[:, 0] - px, x[:, 1] - py))) for n, (px, py) in probes.items()}
+    return SimpleNamespace(x=x + np.asarray(origin), flags=flags, probes=idx,
+                           dashpot=site.dashpot, sides=model.sides)
+
+
 def dashpot_of(model: mdl.Model):
     """(rho_b V_s,b, rho_b V_p,b) [Pa s/m] of a compliant base under outcrop input, else None
     (a rigid base; a compliant one under within input is the same: the motion is the base's)."""
@@ -215,13 +234,84 @@ def summarize(model: mdl.Model, cfg, res, motion) -> dict:
     return out
 
 
+# ------------------------------------------------------------------------------ fixed particles
+
+def ground_site(model: mdl.Model):
+    """(Ground2DConfig, Site, origin, probes) of a fixed-particle model
+    (:func:`taichi_sph.model.ground_config`)."""
+    from . import ground_2d as g2
+    gc = mdl.ground_config(model)
+    cfg, pr = gc["cfg"], gc["profile"]
+    site = g2.Site(cfg.height) if pr is None else g2.site_of(cfg, pr, model.source)
+    return cfg, site, gc["origin"], gc["probes"] or None
+
+
+def ground_motion(model: mdl.Model, cfg):
+    """The record a fixed-particle model is shaken with (its Arias window unless ``whole``)."""
+    from .common import load_motion
+    m = load_motion(cfg.motion, cfg.motion_format, cfg.motion_units, cfg.motion_dt, cfg.pga)
+    if model.window == "arias":
+        t5, t95 = m.significant_duration(0.05, 0.95)
+        m = m.window(t5, t95)
+    return m
+
+
+def run_ground(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
+    """Run a fixed-particle model on the 2D ground's solver (:mod:`.ground_2d`): OUT/NAME.h5
+    (+ XDMF), OUT/NAME.png (the first probe's velocity and the plastic zone) and
+    OUT/summary.json (each probe's peak velocity relative to the base, peak absolute
+    acceleration and final displacement; the exact 1D column's eta where it applies)."""
+    from . import ground_2d as g2
+    cfg, site, origin, probes = ground_site(model)
+    if cfg_over:
+        cfg = dataclasses.replace(cfg, **cfg_over)
+    motion = ground_motion(model, cfg)
+    res = g2.run(cfg, opts, site=site, motion=motion, name=model.name, probes=probes,
+                 origin=origin, config=dict(model=model_dict(model)))
+    t_last, snap = res["frames"][-1]
+    out = dict(model=model.name, source=model.source, particles="fixed",
+               n_particles=int(res["n_particles"]), dp=cfg.dp, kh=cfg.kh, method=cfg.method,
+               scheme=g2.scheme_of(cfg), base=g2.base_of(site), input=cfg.input,
+               t_end_s=float(res["n_steps"] * res["dt"]), record=motion.name,
+               pga_g=float(motion.pga_g), probes={},
+               wall_time_s=round(float(res["wall_s"] + res["compile_s"]), 2),
+               simulation_s=round(float(res["wall_s"]), 2), compile_s=round(float(res["compile_s"]), 2))
+    x0 = np.asarray(res["x0"])
+    for name, p in res["probes"].items():
+        i = int(np.argmin(np.hypot(x0[:, 0] + origin[0] - p["x"][0],
+                                   x0[:, 1] + origin[1] - p["x"][1])))
+        d = snap["displacement"][i]
+        out["probes"][name] = dict(x=p["x"][0], y=p["x"][1],
+                                   peak_v_rel_m_s=float(np.abs(p["v"][:, 0]).max()),
+                                   peak_a_abs_m_s2=float(np.abs(p["a"][:, 0]).max()),
+                                   dx_m=float(d[0]), dy_m=float(d[1]))
+    if "plastic_strain" in snap:
+        out["max_plastic_strain"] = float(np.max(snap["plastic_strain"]))
+    if "eta_exact" in res:
+        out["eta_exact_1d"] = float(res["eta_exact"])
+    if res["balance"] is not None:
+        out["balance_max_g"] = float(res["balance"]["max_g"])
+    res["summary"] = out
+    res["summary_path"] = Path(opts.out) / "summary.json"
+    res["summary_path"].write_text(json.dumps(out, indent=1))
+    res["stopped"] = None
+    return res
+
+
 # ------------------------------------------------------------------------------ run & check
 
 def run(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
         **cfg_over) -> dict:
-    """Run a model (``cfg_over``: SlopeConfig fields to override, e.g. t_end); restart as
-    :func:`~taichi_sph.scenes.slope_collapse.run`."""
+    """Run a model (``cfg_over``: SlopeConfig fields to override, e.g. t_end; Ground2DConfig
+    fields for a fixed-particle one); restart as :func:`~taichi_sph.scenes.slope_collapse.run`
+    (Lagrangian sections)."""
     from . import slope_collapse as sc
+    if model.particles == "fixed":
+        if checkpoint_every is not None or resume is not None:
+            raise ConfigError(f"{model.source}: --checkpoint-every and --resume are for "
+                              f"Lagrangian sections; a fixed-particle ground runs in one go")
+        cfg_over.pop("render", None)
+        return run_ground(model, opts, **cfg_over)
     cfg = model.slope_config(**cfg_over)
     st = structure(model, cfg)
 
@@ -258,8 +348,10 @@ def check(model: mdl.Model, png: Path, dp: float | None = None) -> Path:
     from matplotlib.patches import Polygon as MplPolygon
     if dp is not None:
         model = dataclasses.replace(model, dp=dp)
-    cfg = model.slope_config()
-    st = structure(model, cfg)
+    if model.particles == "fixed":
+        st = ground_structure(model)
+    else:
+        st = structure(model, model.slope_config())
     names = [m.name for m in model.materials]
     fig, ax = plt.subplots(figsize=(9, 4.5), dpi=110)
     for r in model.regions:
@@ -274,7 +366,8 @@ def check(model: mdl.Model, png: Path, dp: float | None = None) -> Path:
     ax.plot(st.x[fixed, 0], st.x[fixed, 1], "s", ms=2, color="k",
             label="rigid base" if st.dashpot is None else "compliant base (dashpots)")
     ax.plot(st.x[roller, 0], st.x[roller, 1], "|", ms=4, color="C3",
-            label="free-field sides" if st.sides is not None else "rollers")
+            label={"free-field": "free-field sides", "mirror": "mirror sides (images beyond)"}
+            .get(model.sides, "rollers"))
     for name, i in st.probes.items():
         ax.plot(st.x[i, 0], st.x[i, 1], "*", ms=10, color="gold", mec="k")
         ax.annotate(name, st.x[i], textcoords="offset points", xytext=(4, 6), fontsize=8)
@@ -285,7 +378,8 @@ def check(model: mdl.Model, png: Path, dp: float | None = None) -> Path:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{model.name}: {len(st.x)} particles at dp = {model.dp:g} m", fontsize=9)
+    ax.set_title(f"{model.name}: {len(st.x)} {'fixed ' if model.particles == 'fixed' else ''}"
+                 f"particles at dp = {model.dp:g} m", fontsize=9)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.autoscale_view()
     fig.tight_layout()
@@ -304,7 +398,11 @@ def parser(prog="taichi-sph run MODEL.toml", restart=False):
         add_restart_args(p)
     p.add_argument("--dp", type=float, default=None, help="particle spacing [m] (default: the file's)")
     p.add_argument("--no-render", action="store_true", help="no video or snapshots")
-    add_backend_args(p, "renders/<model name>", default_precision="f32")
+    add_backend_args(p, "renders/<model name>", default_precision=None)
+    for act in p._actions:
+        if act.dest == "precision":
+            act.help = ("f32 or f64 (default: f32 for a Lagrangian section, f64 for a "
+                        "fixed-particle ground, as the scenes)")
     return p
 
 
@@ -331,9 +429,25 @@ def _main(argv=None):
     if a.no_render:
         over["render"] = False
     out = a.out if a.out != "renders/<model name>" else f"renders/{model.name}"
-    opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision, out=out,
+    opts = RunOptions(arch=a.arch, threads=a.threads, out=out,
+                      precision=a.precision or ("f64" if model.particles == "fixed" else "f32"),
                       progress=not a.no_progress)
     res = run(model, opts, checkpoint_every=every, resume=resume, **over)
+    if model.particles == "fixed":
+        sm = res["summary"]
+        print(f"{model.name}: {sm['scheme']}, {sm['base']} base")
+        print(f"{model.name}: {res['n_particles']} fixed particles, {res['n_steps']} steps of "
+              f"dt={res['dt']:.3g} s; compile {res['compile_s']:.1f} s, simulation "
+              f"{res['wall_s']:.1f} s")
+        for name, p in sm["probes"].items():
+            print(f"  {name}: peak v_x {p['peak_v_rel_m_s']:.3f} m/s (relative), peak a_x "
+                  f"{p['peak_a_abs_m_s2']:.3f} m/s^2 (absolute)")
+        if "eta_exact_1d" in sm:
+            print(f"  surface acceleration against the exact 1D column: eta = "
+                  f"{sm['eta_exact_1d']:.3g}")
+        for p in [res["path"], res["png"], res["summary_path"]]:
+            print(f"  wrote {p} ({Path(p).stat().st_size / 1e6:.1f} MB)")
+        return 0
     if res["stopped"] is not None:
         line, code = stopped_line(res, f"taichi-sph run {a.model} --out {opts.out}")
         print(line, file=sys.stderr)
@@ -372,7 +486,8 @@ def _check_main(argv=None):
         mdl.check_geometry(model)
     png = Path(a.out) if a.out else Path(a.model).with_name(f"{model.name}_check.png")
     check(model, png)
-    n = len(structure(model, model.slope_config()).x)
+    n = len(ground_structure(model).x if model.particles == "fixed" else
+            structure(model, model.slope_config()).x)
     print(f"{a.model}: ok ({len(model.regions)} regions, {len(model.materials)} materials, "
           f"{n} particles at dp = {model.dp:g} m); wrote {png}")
     return 0
