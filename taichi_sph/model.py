@@ -47,8 +47,16 @@ SIDES = ("roller", "free-field", "mirror")
 #: [model] particles: Lagrangian (they move with the material: slopes, collapse) or fixed on their
 #: lattice (small strain, the paper's Cases 1-3: level grounds and wave propagation)
 PARTICLES = ("lagrangian", "fixed")
-TABLES = ("model", "material", "region", "base", "sides", "motion", "analysis", "output",
-          "numerics")
+TABLES = ("model", "material", "region", "wall", "base", "sides", "motion", "analysis",
+          "output", "numerics")
+#: [analysis] type: shaking (settle, the record, after) or collapse (released under gravity
+#: alone at t = 0 in a container of [[wall]] regions: the granular column)
+ANALYSES = ("shaking", "collapse")
+#: [numerics] keys of a collapse: GranularCollapseConfig fields
+COLLAPSE_NUMERICS = ("cfl", "viscosity_alpha", "viscosity_nu", "viscosity_beta",
+                     "viscosity_receding", "art_stress", "capture", "capture_eps", "repulsion",
+                     "base_friction", "open_packing", "k0", "gravity", "energy_dt", "rest_ratio",
+                     "rest_hold", "rest_min_t")
 
 #: [numerics] keys: SlopeConfig fields a model may set (the numerical parameters of the run)
 NUMERICS = ("cfl", "capture_eps", "capture_relative", "viscosity_alpha", "viscosity_beta",
@@ -113,6 +121,15 @@ class Region:
 
 
 @dataclasses.dataclass(frozen=True)
+class Wall:
+    """A rigid container part of a collapse (fixed particles): its polygon and the unit
+    ``normal`` it faces the material with (the direction its contact pushes)."""
+    name: str
+    polygon: tuple
+    normal: tuple
+
+
+@dataclasses.dataclass(frozen=True)
 class Probe:
     name: str
     x: float
@@ -151,6 +168,9 @@ class Model:
     field: str = "plastic_strain"
     numerics: tuple = ()
     particles: str = "lagrangian"
+    analysis: str = "shaking"
+    walls: tuple = ()
+    stop_at_rest: bool = False
     source: str = "<model>"
 
     def material(self, name) -> Material:
@@ -164,6 +184,10 @@ class Model:
         read (the structure's width: the stability criterion's noise floor); the slope fields
         keep their defaults where they fit the width, else a placeholder that does."""
         from .config import SlopeConfig
+        if self.analysis == "collapse":
+            raise ConfigError(f"{self.source}: [analysis] type = 'collapse' (released under "
+                              f"gravity in a container) is not a shaken section: fos, "
+                              f"yield-acc and sweeps take shaking models")
         if self.particles == "fixed":
             raise ConfigError(f"{self.source}: particles = 'fixed' (a level ground on its "
                               f"lattice) cannot slide: fos, yield-acc and sweeps take Lagrangian "
@@ -360,6 +384,28 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
     kw["particles"] = m.get("particles", str, "lagrangian", check=_one_of(PARTICLES))
     m.done()
     fixed = kw["particles"] == "fixed"
+    an = data.get("analysis", {})
+    kind = an.get("type", "shaking") if isinstance(an, dict) else "shaking"
+    if kind not in ANALYSES:
+        raise ConfigError(f"{src}: [analysis].type: must be one of "
+                          f"{', '.join(repr(c) for c in ANALYSES)}, got {kind!r}"
+                          f"{_closest(str(kind), ANALYSES)}")
+    collapse = kind == "collapse"
+    kw["analysis"] = kind
+    if collapse:
+        if fixed:
+            raise m.err("particles", "a collapse moves its particles: 'lagrangian' (the default)")
+        for tb in ("base", "sides", "motion"):
+            if tb in data:
+                raise ConfigError(f"{src}: [{tb}]: not used with [analysis] type = 'collapse' "
+                                  f"(released under gravity alone; its container is the "
+                                  f"[[wall]] regions)")
+        if not isinstance(data.get("wall"), list) or not data["wall"]:
+            raise ConfigError(f"{src}: [analysis] type = 'collapse' needs at least one [[wall]] "
+                              f"(a polygon of fixed particles with its normal)")
+    elif "wall" in data:
+        raise ConfigError(f"{src}: [[wall]]: only with [analysis] type = 'collapse' (a shaken "
+                          f"section stands on its [base])")
 
     mats = data.get("material")
     if not isinstance(mats, list) or not mats:
@@ -388,6 +434,21 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
         t.done()
         regions.append(Region(nm, mat, poly))
     kw["regions"] = tuple(regions)
+    walls = []
+    for k, r in enumerate(data.get("wall", []) if collapse else []):
+        t = _Table(src, f"wall[{k}]", r)
+        nm = t.get("name", str, f"wall {k}")
+        t.where = f"wall {nm!r}"
+        poly = _read_polygon(t, "polygon")
+        nrm = t.get("normal", list)
+        if nrm is None or len(nrm) != 2 or any(isinstance(c, bool) or not isinstance(
+                c, (int, float)) or not math.isfinite(c) for c in nrm) or math.hypot(*nrm) == 0:
+            raise t.err("normal", f"must be [nx, ny], the direction the wall faces the material "
+                                  f"(not zero), got {nrm!r}")
+        L = math.hypot(*nrm)
+        t.done()
+        walls.append(Wall(nm, poly, (nrm[0] / L, nrm[1] / L)))
+    kw["walls"] = tuple(walls)
 
     if "base" in data:
         t = _Table(src, "[base]", data["base"])
@@ -445,14 +506,24 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
         t.done()
     if "analysis" in data:
         t = _Table(src, "[analysis]", data["analysis"])
+        t.get("type", str)
+        if collapse:
+            for key in ("settle", "after"):
+                if key in data["analysis"]:
+                    raise t.err(key, "not used with type = 'collapse' (released at t = 0 from "
+                                     "its geostatic state)")
+            kw["t_end"] = t.get("t_end", float, 1.0, check=_pos)
+            kw["stop_at_rest"] = t.get("stop_at_rest", bool, False)
         for key in ("settle", "after"):
             if fixed and key in data["analysis"]:
                 raise t.err(key, "not used with particles = 'fixed' (the ground starts in its "
                                  "geostatic state and the run ends with the record or t_end)")
         kw["settle"] = t.get("settle", float, 1.0, check=_nonneg)
         kw["after"] = t.get("after", float, 1.0, check=_nonneg)
-        kw["damping"] = t.get("damping", float, 0.2, check=_nonneg)
+        kw["damping"] = t.get("damping", float, 0.0 if collapse else 0.2, check=_nonneg)
         t.done()
+    elif collapse:
+        kw.update(t_end=1.0, damping=0.0)
     probes = []
     if "output" in data:
         t = _Table(src, "[output]", data["output"])
@@ -478,11 +549,11 @@ def from_dict(data: dict, src="<model>", base: Path | None = None) -> Model:
     kw["probes"] = tuple(probes)
     if "numerics" in data:
         t = _Table(src, "[numerics]", data["numerics"])
-        from .config import Ground2DConfig, SlopeConfig
+        from .config import GranularCollapseConfig, Ground2DConfig, SlopeConfig
         types = {f.name: str(f.type) for f in dataclasses.fields(
-            Ground2DConfig if fixed else SlopeConfig)}
+            GranularCollapseConfig if collapse else Ground2DConfig if fixed else SlopeConfig)}
         nums = []
-        for key in GROUND_NUMERICS if fixed else NUMERICS:
+        for key in COLLAPSE_NUMERICS if collapse else GROUND_NUMERICS if fixed else NUMERICS:
             kind = {"int": int, "bool": bool, "str": str}.get(types[key], float)
             v = t.get(key, kind)
             if v is not None:
@@ -500,6 +571,9 @@ def check_settings(model: Model):
     if model.particles == "fixed":
         ground_config(model)
         return
+    if model.analysis == "collapse":
+        collapse_config(model)
+        return
     try:
         model.slope_config()
     except ConfigError as e:
@@ -513,33 +587,41 @@ def _polygons(model):
     return [Polygon(r.polygon) for r in model.regions]
 
 
+def _wall_polygons(model):
+    from shapely.geometry import Polygon
+    return [Polygon(w.polygon) for w in model.walls]
+
+
 def check_geometry(model: Model):
     """Polygons simple, regions not overlapping, each holding a particle, probes in the ground."""
     import shapely
     from shapely.validation import explain_validity
     src = model.source
-    polys = _polygons(model)
-    for r, p in zip(model.regions, polys):
+    polys = _polygons(model) + _wall_polygons(model)
+    parts = [("region", r.name) for r in model.regions] + [("wall", w.name) for w in model.walls]
+    for (what, name), p in zip(parts, polys):
         if not p.is_valid:
             why = explain_validity(p)
-            raise ConfigError(f"{src}: region {r.name!r}: the polygon is not simple: {why}")
+            raise ConfigError(f"{src}: {what} {name!r}: the polygon is not simple: {why}")
         if p.area <= 0:
-            raise ConfigError(f"{src}: region {r.name!r}: the polygon has no area")
+            raise ConfigError(f"{src}: {what} {name!r}: the polygon has no area")
     scale = max(max(abs(c) for c in p.bounds) for p in polys) or 1.0
     for a in range(len(polys)):
         for b in range(a + 1, len(polys)):
             inter = polys[a].intersection(polys[b])
             if inter.area > 1e-9 * scale ** 2:
                 q = inter.representative_point()
-                raise ConfigError(f"{src}: regions {model.regions[a].name!r} and "
-                                  f"{model.regions[b].name!r} overlap ({inter.area:.4g} m^2), "
-                                  f"e.g. at ({q.x:.4g}, {q.y:.4g})")
+                kinds = "regions" if parts[a][0] == parts[b][0] == "region" else \
+                    "walls" if parts[a][0] == parts[b][0] else f"{parts[a][0]} and {parts[b][0]}"
+                raise ConfigError(f"{src}: {kinds} {parts[a][1]!r} and {parts[b][1]!r} overlap "
+                                  f"({inter.area:.4g} m^2), e.g. at ({q.x:.4g}, {q.y:.4g})")
     lat = lattice(model)
     owner = _owners(model, lat, polys)
-    for k, r in enumerate(model.regions):
+    for k, (what, name) in enumerate(parts):
         if not (owner == k).any():
-            raise ConfigError(f"{src}: region {r.name!r} holds no particle at dp = {model.dp:g} m "
+            raise ConfigError(f"{src}: {what} {name!r} holds no particle at dp = {model.dp:g} m "
                               f"(thinner than the spacing): refine dp or widen it")
+    polys = polys[:len(model.regions)]
     union = shapely.union_all(polys)
     for pr in model.probes:
         if not shapely.dwithin(union, shapely.Point(pr.x, pr.y), 1e-9 * scale):
@@ -548,7 +630,17 @@ def check_geometry(model: Model):
 
 
 def lattice(model: Model):
-    """The dp lattice over the regions' bounding box, x-major (N, 2)."""
+    """The dp lattice over the regions' bounding box, x-major (N, 2); a collapse's: the
+    centres (k + 1/2) dp of the dp grid's cells (the grid anchored at x = 0, y = 0) over the
+    regions' and walls' box."""
+    if model.analysis == "collapse":
+        xs = [p[0] for r in (*model.regions, *model.walls) for p in r.polygon]
+        ys = [p[1] for r in (*model.regions, *model.walls) for p in r.polygon]
+        dp = model.dp
+        kx = np.arange(math.floor(min(xs) / dp + 1e-9), math.ceil(max(xs) / dp - 1e-9))
+        ky = np.arange(math.floor(min(ys) / dp + 1e-9), math.ceil(max(ys) / dp - 1e-9))
+        X, Y = np.meshgrid((kx + 0.5) * dp, (ky + 0.5) * dp, indexing="ij")
+        return np.stack([X.ravel(), Y.ravel()], axis=1)
     xs = [p[0] for r in model.regions for p in r.polygon]
     ys = [p[1] for r in model.regions for p in r.polygon]
     x0, y0 = min(xs), min(ys)
@@ -710,3 +802,80 @@ def ground_config(model: Model) -> dict:
         raise ConfigError(f"{src}: [numerics]/[analysis]: {e}") from None
     probes = {p.name: (p.x - x0, p.y - y0) for p in model.probes}
     return dict(cfg=cfg, profile=profile, origin=(x0, y0), probes=probes)
+
+
+# ------------------------------------------------------------------------------ collapse
+
+def collapse_config(model: Model) -> dict:
+    """A collapse model (``[analysis] type = "collapse"``) as the granular collapse's
+    configuration and particles: ``dict(cfg=GranularCollapseConfig, x, fixed, normal, n_col,
+    depth, lo, hi)``. The material (one Mohr-Coulomb material without softening, in any
+    number of regions) starts at x = 0, y = 0 (the floor's surface is y = 0 and the run-out is
+    measured from x = 0) and flows towards +x; the walls' particles are fixed, each carrying its
+    wall's normal. Particles: the regions' cells first (region by region, x-major), then each
+    wall's (x-major, each axis ordered from the wall's face inwards: descending along a
+    positive component of its normal); the grid box is the scene's rule on the model's
+    extent."""
+    from .config import GranularCollapseConfig
+    src = model.source
+    if model.probes:
+        raise ConfigError(f"{src}: [[output.probe]]: not used with [analysis] type = "
+                          f"'collapse' (it records the deposit's front and measures)")
+    used = {r.material for r in model.regions}
+    if len(used) > 1:
+        raise ConfigError(f"{src}: a collapse takes one material, got {sorted(used)}")
+    mat = model.material(next(iter(used)))
+    if mat.model != "mohr-coulomb" or mat.softening != "none":
+        raise ConfigError(f"{src}: material {mat.name!r}: a collapse takes a Mohr-Coulomb "
+                          f"material without softening")
+    dp = model.dp
+    xs = [p[0] for r in model.regions for p in r.polygon]
+    ys = [p[1] for r in model.regions for p in r.polygon]
+    if abs(min(xs)) > TOL or abs(min(ys)) > TOL:
+        raise ConfigError(f"{src}: a collapse's material starts at x = 0, y = 0 (the floor's "
+                          f"surface and the origin of the run-out); its regions start at "
+                          f"({min(xs):g}, {min(ys):g})")
+    wx = [p[0] for w in model.walls for p in w.polygon]
+    wy = [p[1] for w in model.walls for p in w.polygon]
+    E = mat.youngs_modulus if mat.youngs_modulus is not None else \
+        2.0 * mat.density * mat.vs ** 2 * (1.0 + mat.nu)
+    kw = dict(method=model.method, dp=dp, kh=model.kh, width=max(xs), height=max(ys),
+              floor_length=max(max(wx), max(xs)), wall_height=max(max(wy), max(ys)),
+              floor_rows=max(1, int(round(-min(min(wy), 0.0) / dp))),
+              wall_cols=max(1, int(round(-min(min(wx), 0.0) / dp))),
+              density=mat.density, youngs_modulus=E, nu=mat.nu, phi=mat.phi,
+              cohesion=mat.cohesion, dilation=mat.psi if mat.psi is not None else 0.0,
+              damping=model.damping, t_end=model.t_end, frame_dt=model.frame_dt,
+              stop_at_rest=model.stop_at_rest)
+    kw.update(dict(model.numerics))
+    try:
+        cfg = GranularCollapseConfig(**kw)
+    except ConfigError as e:
+        raise ConfigError(f"{src}: {e}") from None
+    polys = _polygons(model) + _wall_polygons(model)
+    pts = lattice(model)
+    owner = _owners(model, pts, polys)
+    nreg = len(model.regions)
+    order = [np.flatnonzero(owner == k) for k in range(len(polys))]
+    for k, w in enumerate(model.walls):       # from the wall's face inwards, x-major
+        o = order[nreg + k]
+        sx, sy = (-1.0 if c > 0 else 1.0 for c in w.normal)
+        order[nreg + k] = o[np.lexsort((sy * pts[o, 1], sx * pts[o, 0]))]
+    x = np.concatenate([pts[o] for o in order])
+    fixed = np.concatenate([np.full(len(o), k >= nreg) for k, o in enumerate(order)])
+    normal = np.zeros((len(x), 2))
+    at = sum(len(o) for o in order[:nreg])
+    for w, o in zip(model.walls, order[nreg:]):
+        normal[at:at + len(o)] = w.normal
+        at += len(o)
+    n_col = int((~fixed).sum())
+    depth = cfg.height - x[:, 1]
+    rho = np.full(len(x), mat.density)
+    depth[:n_col] = overburden_depth(model, x[:n_col], rho[:n_col])
+    h = 0.5 * cfg.kh * dp
+    pad = 2 * h + dp
+    kx0 = math.floor(min(min(wx), 0.0) / dp + 1e-9)
+    ky0 = math.floor(min(min(wy), 0.0) / dp + 1e-9)
+    lo = [(kx0 - 1) * dp - pad, (ky0 - 1) * dp - pad]
+    hi = [cfg.floor_length + pad, max(cfg.wall_height, 2.0 * cfg.height) + pad]
+    return dict(cfg=cfg, x=x, fixed=fixed, normal=normal, n_col=n_col, depth=depth, lo=lo, hi=hi)

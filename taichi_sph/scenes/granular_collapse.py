@@ -107,11 +107,12 @@ def domain(cfg: GranularCollapseConfig):
     return lo, hi
 
 
-def initial_stress(cfg: GranularCollapseConfig, x):
-    """Geostatic stress of the column, continued into the wall and the floor beneath it."""
+def initial_stress(cfg: GranularCollapseConfig, x, depth=None):
+    """Geostatic stress of the column, continued into the wall and the floor beneath it
+    (``depth`` [m] below the ground's surface per particle; None: the column's top minus y)."""
     from ..solid2d import geostatic_stress
     n = len(x)
-    depth = cfg.height - x[:, 1]
+    depth = cfg.height - x[:, 1] if depth is None else depth
     s = geostatic_stress(depth, np.full(n, cfg.density), np.zeros(n), cfg.gravity)
     k0 = cfg.k0_used
     s[:, 0, 0] = k0 * s[:, 1, 1]
@@ -223,16 +224,25 @@ def contact(m, dt):
                         dt))
 
 
-def build(cfg: GranularCollapseConfig):
+def build(cfg: GranularCollapseConfig, geometry: dict | None = None):
+    """The solver and what a run needs. ``geometry`` (a model file's collapse,
+    :func:`taichi_sph.model.collapse_config`): the particles ``x`` (the material's first),
+    ``fixed``, the walls' ``normal``, ``n_col``, the geostatic ``depth`` and the grid box
+    ``lo``, ``hi``; None: the scene's column, floor and wall from ``cfg``."""
     from ..materials import MohrCoulomb, lame_from_E_nu
     from ..neighbours import NeighbourGrid
     from ..operators import Operators
     from ..particles import FLAG_FIXED, ParticleState
     from ..solid2d import Solid2D, stable_dt
 
-    x, fixed, n_col = particles(cfg)
+    if geometry is None:
+        x, fixed, n_col = particles(cfg)
+        lo, hi = domain(cfg)
+        depth = None
+    else:
+        x, fixed, n_col = geometry["x"], geometry["fixed"], geometry["n_col"]
+        lo, hi, depth = geometry["lo"], geometry["hi"], geometry["depth"]
     n = len(x)
-    lo, hi = domain(cfg)
     check_particles(x, lo, hi, cfg.dp, material=fixed.astype(int), what=SCENE)
     flags = np.where(fixed, FLAG_FIXED, 0).astype(np.int32)
     ps = ParticleState(2, n, with_stress=False)
@@ -254,7 +264,7 @@ def build(cfg: GranularCollapseConfig):
                      av_receding=cfg.viscosity_receding_used,
                      art_stress=cfg.art_stress, capture=cfg.capture, capture_eps=cfg.capture_eps,
                      motion_acc=None, dp=cfg.dp, open_packing=cfg.open_packing)
-    solver.set_stress(initial_stress(cfg, x))
+    solver.set_stress(initial_stress(cfg, x, depth))
     solver.remember_x0()
     m = dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, fixed=fixed, n_col=n_col, dt=dt,
              n=n, vp=vp, G=G, lam=lam, r0=cfg.dp, D=cfg.repulsion * cfg.gravity * cfg.height,
@@ -262,9 +272,12 @@ def build(cfg: GranularCollapseConfig):
              alpha=alpha)
     boundary_stress(m)
     m["n_rep"] = [0]
-    nrm = np.zeros((n, 2))
-    nrm[fixed & (x[:, 1] < 0), 1] = 1.0          # floor: up
-    nrm[fixed & (x[:, 1] >= 0), 0] = 1.0         # wall: towards +x
+    if geometry is None:
+        nrm = np.zeros((n, 2))
+        nrm[fixed & (x[:, 1] < 0), 1] = 1.0          # floor: up
+        nrm[fixed & (x[:, 1] >= 0), 0] = 1.0         # wall: towards +x
+    else:
+        nrm = np.asarray(geometry["normal"], float)
     m["normal"] = ti.Vector.field(2, float, shape=n)
     m["normal"].from_numpy(nrm.astype(ps.x.to_numpy().dtype))
 
@@ -372,12 +385,13 @@ FIELDS = {"stress": ((2, 2), np.float64), "plastic_strain": ((), np.float64),
 
 
 def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer=None,
-             progress: bool = False) -> dict:
-    """Collapse the column (backend already initialised). Returns the energy history, the
-    final snapshot and the deposit measures; frames are streamed to ``writer``."""
+             progress: bool = False, geometry: dict | None = None) -> dict:
+    """Collapse the column (backend already initialised; ``geometry`` as :func:`build`).
+    Returns the energy history, the final snapshot and the deposit measures; frames are
+    streamed to ``writer``."""
     import taichi as ti
     t0 = time.perf_counter()
-    m = build(cfg)
+    m = build(cfg, geometry)
     s, ps, dt = m["solver"], m["ps"], m["dt"]
     mass = ps.mass.to_numpy().astype(float)
     moving = ~m["fixed"]
@@ -465,21 +479,25 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
                 viscosity_alpha=m["alpha"], viscosity_nu=cfg.viscosity_nu_used)
 
 
-def run(cfg: GranularCollapseConfig, opts: RunOptions) -> dict:
-    """Initialise the backend, collapse, write ``OUT/granular_collapse.h5`` and the deposit PNG."""
+def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None = None,
+        name: str = SCENE, config: dict | None = None) -> dict:
+    """Initialise the backend, collapse, write ``OUT/NAME.h5`` and the deposit PNG
+    (``geometry`` as :func:`build`; a model file's ``config`` is stored beside the scene's)."""
     from ..io import RunWriter
     info = _backend.init(opts.arch, opts.threads, opts.precision)
     out = Path(opts.out)
-    x, fixed, n_col = particles(cfg)
+    x, fixed, n_col = particles(cfg) if geometry is None else \
+        (geometry["x"], geometry["fixed"], geometry["n_col"])
     n = len(x)
-    config_json = json.dumps({"scene": cfg.to_dict(), "run": opts.to_dict()}, default=str)
+    config_json = json.dumps({"scene": cfg.to_dict(), "run": opts.to_dict(), **(config or {})},
+                             default=str)
     attrs = contract_attrs(scene=SCENE, method=cfg.method, dp=cfg.dp, kh=cfg.kh, dim=2,
                            backend=info, n_particles=n, n_steps=0, dt=0.0, wall_time_s=0.0,
                            compile_time_s=0.0, config_json=config_json)
-    path = out / f"{SCENE}.h5"
+    path = out / f"{name}.h5"
     with RunWriter(path, SCENE, attrs, n, 2, frame_fields=FIELDS,
                    static={"fixed": fixed.astype(np.int8)}) as w:
-        res = simulate(cfg, opts, writer=w, progress=opts.progress)
+        res = simulate(cfg, opts, writer=w, progress=opts.progress, geometry=geometry)
         h = res["hist"]
         w.write_probe("front", h["t"], np.stack([h["front"], 0 * h["front"]], 1))
         me = res["measures"]
@@ -492,7 +510,7 @@ def run(cfg: GranularCollapseConfig, opts: RunOptions) -> dict:
                     viscosity_nu=res["viscosity_nu"] if res["viscosity_nu"] is not None
                     else float("nan"))
     res["path"] = path
-    res["png"] = plot_deposit(res, cfg, out / f"{SCENE}.png") if cfg.png else None
+    res["png"] = plot_deposit(res, cfg, out / f"{name}.png") if cfg.png else None
     return res
 
 

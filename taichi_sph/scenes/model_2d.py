@@ -96,6 +96,15 @@ def ground_structure(model: mdl.Model):
                            dashpot=site.dashpot, sides=model.sides)
 
 
+def collapse_structure(model: mdl.Model):
+    """What ``check`` draws of a collapse model: the material's and the walls' particles."""
+    from types import SimpleNamespace
+    from ..particles import FLAG_FIXED
+    geo = mdl.collapse_config(model)
+    flags = np.where(geo["fixed"], FLAG_FIXED, 0).astype(np.int32)
+    return SimpleNamespace(x=geo["x"], flags=flags, probes={}, dashpot=None, sides=None)
+
+
 def dashpot_of(model: mdl.Model):
     """(rho_b V_s,b, rho_b V_p,b) [Pa s/m] of a compliant base under outcrop input, else None
     (a rigid base; a compliant one under within input is the same: the motion is the base's)."""
@@ -298,6 +307,37 @@ def run_ground(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
     return res
 
 
+# ------------------------------------------------------------------------------ collapse
+
+def run_collapse(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
+    """Run a collapse model on the granular collapse's solver (:mod:`.granular_collapse`):
+    OUT/NAME.h5 (+ XDMF), OUT/NAME.png (the deposit and the kinetic energy) and
+    OUT/summary.json (run-out, final height, flat top, thrown-out particles, rest time,
+    energies)."""
+    from . import granular_collapse as gc
+    geo = mdl.collapse_config(model)
+    cfg = geo["cfg"] if not cfg_over else dataclasses.replace(geo["cfg"], **cfg_over)
+    res = gc.run(cfg, opts, geometry=geo, name=model.name, config=dict(model=model_dict(model)))
+    me = res["measures"]
+    law = gc.scaling_laws(cfg.aspect_ratio)
+    out = dict(model=model.name, source=model.source, analysis="collapse",
+               n_particles=int(res["n_particles"]), n_material=int(res["n_column"]),
+               dp=cfg.dp, kh=cfg.kh, method=cfg.method, t_end_s=float(res["n_steps"] * res["dt"]),
+               runout_m=me["runout"], final_height_m=me["height"], flat_top_m=me["flat_top"],
+               n_thrown=me["n_thrown"], at_rest=bool(res["at_rest"]),
+               t_rest_s=res["t_rest"], ke_final_j_m=float(res["hist"]["ke"][-1]),
+               pe_drop_j_m=res["pe_drop"], aspect_ratio=cfg.aspect_ratio,
+               normalised_runout=(me["runout"] - cfg.width) / cfg.width,
+               lube2005_normalised_runout=law["lube2005"]["runout"],
+               wall_time_s=round(float(res["wall_s"] + res["compile_s"]), 2),
+               simulation_s=round(float(res["wall_s"]), 2), compile_s=round(float(res["compile_s"]), 2))
+    res["summary"] = out
+    res["summary_path"] = Path(opts.out) / "summary.json"
+    res["summary_path"].write_text(json.dumps(out, indent=1))
+    res["stopped"] = None
+    return res
+
+
 # ------------------------------------------------------------------------------ run & check
 
 def run(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
@@ -312,6 +352,12 @@ def run(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
                               f"Lagrangian sections; a fixed-particle ground runs in one go")
         cfg_over.pop("render", None)
         return run_ground(model, opts, **cfg_over)
+    if model.analysis == "collapse":
+        if checkpoint_every is not None or resume is not None:
+            raise ConfigError(f"{model.source}: --checkpoint-every and --resume are for "
+                              f"shaking runs; a collapse runs in one go")
+        cfg_over.pop("render", None)
+        return run_collapse(model, opts, **cfg_over)
     cfg = model.slope_config(**cfg_over)
     st = structure(model, cfg)
 
@@ -350,6 +396,8 @@ def check(model: mdl.Model, png: Path, dp: float | None = None) -> Path:
         model = dataclasses.replace(model, dp=dp)
     if model.particles == "fixed":
         st = ground_structure(model)
+    elif model.analysis == "collapse":
+        st = collapse_structure(model)
     else:
         st = structure(model, model.slope_config())
     names = [m.name for m in model.materials]
@@ -364,10 +412,18 @@ def check(model: mdl.Model, png: Path, dp: float | None = None) -> Path:
     fixed = (st.flags & FLAG_FIXED) != 0
     roller = ((st.flags & FLAG_ROLLER_X) != 0) & ~fixed
     ax.plot(st.x[fixed, 0], st.x[fixed, 1], "s", ms=2, color="k",
-            label="rigid base" if st.dashpot is None else "compliant base (dashpots)")
-    ax.plot(st.x[roller, 0], st.x[roller, 1], "|", ms=4, color="C3",
-            label={"free-field": "free-field sides", "mirror": "mirror sides (images beyond)"}
-            .get(model.sides, "rollers"))
+            label="walls (fixed, with their normals)" if model.analysis == "collapse" else
+            "rigid base" if st.dashpot is None else "compliant base (dashpots)")
+    for w in model.walls:
+        ax.add_patch(MplPolygon(w.polygon, closed=True, fc="0.7", ec="k", alpha=0.5, lw=0.8))
+        c = np.mean(w.polygon, axis=0)
+        span = np.ptp(np.asarray(w.polygon), axis=0).max()
+        ax.annotate("", xy=c + 0.15 * span * np.asarray(w.normal), xytext=c,
+                    arrowprops=dict(arrowstyle="->", color="C3"))
+    if roller.any():
+        ax.plot(st.x[roller, 0], st.x[roller, 1], "|", ms=4, color="C3",
+                    label={"free-field": "free-field sides", "mirror": "mirror sides (images beyond)"}
+                .get(model.sides, "rollers"))
     for name, i in st.probes.items():
         ax.plot(st.x[i, 0], st.x[i, 1], "*", ms=10, color="gold", mec="k")
         ax.annotate(name, st.x[i], textcoords="offset points", xytext=(4, 6), fontsize=8)
@@ -433,6 +489,20 @@ def _main(argv=None):
                       precision=a.precision or ("f64" if model.particles == "fixed" else "f32"),
                       progress=not a.no_progress)
     res = run(model, opts, checkpoint_every=every, resume=resume, **over)
+    if model.analysis == "collapse":
+        sm = res["summary"]
+        print(f"{model.name}: collapse of {sm['n_material']} particles ({sm['n_particles']} with "
+              f"the walls), {res['n_steps']} steps of dt={res['dt']:.3g} s; compile "
+              f"{res['compile_s']:.1f} s, simulation {res['wall_s']:.1f} s")
+        print(f"  run-out {sm['runout_m']:.4f} m ((L_f - L0)/L0 = {sm['normalised_runout']:.3f}; "
+              f"Lube et al. 2005: {sm['lube2005_normalised_runout']:.3f}), final height "
+              f"{sm['final_height_m']:.4f} m, {sm['n_thrown']} thrown out, "
+              + (f"at rest from t = {sm['t_rest_s']:.3f} s" if sm["at_rest"] else
+                 "not at rest by the end"))
+        for p in [res["path"], res["png"], res["summary_path"]]:
+            if p is not None:
+                print(f"  wrote {p} ({Path(p).stat().st_size / 1e6:.1f} MB)")
+        return 0
     if model.particles == "fixed":
         sm = res["summary"]
         print(f"{model.name}: {sm['scheme']}, {sm['base']} base")
@@ -487,6 +557,7 @@ def _check_main(argv=None):
     png = Path(a.out) if a.out else Path(a.model).with_name(f"{model.name}_check.png")
     check(model, png)
     n = len(ground_structure(model).x if model.particles == "fixed" else
+            collapse_structure(model).x if model.analysis == "collapse" else
             structure(model, model.slope_config()).x)
     print(f"{a.model}: ok ({len(model.regions)} regions, {len(model.materials)} materials, "
           f"{n} particles at dp = {model.dp:g} m); wrote {png}")
