@@ -137,3 +137,28 @@ def test_given_a_collapse_model_then_run_writes_hdf5_xdmf_plot_and_summary(tmp_p
     assert sm["analysis"] == "collapse" and sm["n_material"] == 20 * 10
     assert 0.2 <= sm["runout_m"] < 0.6 and 0.0 < sm["final_height_m"] <= 0.1 + 0.005
     assert sm["pe_drop_j_m"] > 0
+
+
+def test_given_a_signal_mid_collapse_then_it_stops_with_its_frames_and_true_attributes(
+        tmp_path, monkeypatch, ti64):
+    """The collapse asked to stop at step 300 (dp 1 cm): the file reads with n_steps, the
+    stopped attribute and the frame where it stopped; no summary of half a run."""
+    import signal
+    from taichi_sph import runner
+    from taichi_sph.config import RunOptions
+    from taichi_sph.io import read_run
+    from taichi_sph.scenes import model_2d
+    calls = {"n": 0}
+
+    def fake():
+        calls["n"] += 1
+        return signal.SIGINT if calls["n"] > 299 else None
+    monkeypatch.setattr(runner, "stop_requested", fake)
+    m = dataclasses.replace(mdl.load(COLUMN), dp=0.01)
+    out = tmp_path / "out"
+    res = model_2d.run(m, RunOptions(out=str(out), progress=False))
+    assert res["stopped"] == dict(signal=signal.SIGINT, step=300, t=300 * res["dt"])
+    run = read_run(out / "granular_column.h5")
+    assert run.attrs["n_steps"] == 300 and run.attrs["stopped"].startswith("SIGINT at t = ")
+    assert run.frames["t"][-1] == pytest.approx(300 * res["dt"])
+    assert not (out / "summary.json").exists() and not (out / "granular_column.png").exists()

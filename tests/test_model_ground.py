@@ -220,3 +220,75 @@ def test_given_a_fixed_particle_model_then_run_writes_hdf5_xdmf_plot_and_summary
     assert (s["x"], s["y"]) == (8.0, 9.0)
     assert sm["particles"] == "fixed" and sm["n_particles"] == 13 * 9
     assert 0.0 < s["peak_v_rel_m_s"] < 1.0 and s["peak_a_abs_m_s2"] > 0.1
+
+
+def _stop_after(monkeypatch, n_calls, signum):
+    from taichi_sph import runner
+    calls = {"n": 0}
+
+    def fake():
+        calls["n"] += 1
+        return signum if calls["n"] > n_calls else None
+    monkeypatch.setattr(runner, "stop_requested", fake)
+
+
+def test_given_a_signal_mid_run_then_the_ground_stops_with_its_frames_probes_and_true_attributes(
+        tmp_path, monkeypatch, ti64):
+    """The 2D ground (a fixed-particle model's solver) asked to stop at step 500: the file
+    reads, its n_steps and stopped attributes are true, the probes end where it stopped, and
+    what it wrote equals the uninterrupted run's first steps."""
+    import signal
+    from taichi_sph.config import Ground2DConfig, RunOptions
+    from taichi_sph.io import read_run
+    from taichi_sph.scenes import ground_2d as g2
+    cfg = Ground2DConfig(dp=1.0, t_end=1.5, frame_dt=0.1)
+    full = g2.run(cfg, RunOptions(out=str(tmp_path / "a"), progress=False))
+    _stop_after(monkeypatch, 500 - 1, signal.SIGTERM)
+    res = g2.run(cfg, RunOptions(out=str(tmp_path / "b"), progress=False))
+    assert res["stopped"]["signal"] == signal.SIGTERM and res["stopped"]["step"] == 500
+    assert res["png"] is None and g2.stopped_line(res)[1] == 143
+    a, b = read_run(tmp_path / "a" / "ground_2d.h5"), read_run(tmp_path / "b" / "ground_2d.h5")
+    assert b.attrs["n_steps"] == 500 and b.attrs["stopped"].startswith("SIGTERM at t = ")
+    assert b.attrs["dt"] == a.attrs["dt"]
+    assert b.frames["t"][-1] == pytest.approx(500 * b.attrs["dt"])       # the state where it stopped
+    k = b.n_frames - 1                                  # the frames before it: the full run's
+    assert k >= 2 and np.array_equal(a.frames["t"][:k], b.frames["t"][:k])
+    assert np.array_equal(a.frames["v"][:k], b.frames["v"][:k])
+    n = len(b.probes["B"]["t"])
+    assert b.probes["B"]["t"][-1] <= 500 * b.attrs["dt"] + 1e-12
+    assert np.array_equal(a.probes["B"]["v"][:n], b.probes["B"]["v"])
+
+
+def test_given_a_signal_to_a_fixed_ground_run_then_it_exits_130_with_one_line_and_a_readable_file(
+        tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    import h5py
+    from taichi_sph.io import read_run
+    p = _write(tmp_path, GROUND.replace("t_end = 0.5", "t_end = 60.0"))
+    out = tmp_path / "out"
+    h5 = out / "level.h5"
+    proc = subprocess.Popen([sys.executable, "-m", "taichi_sph.cli", "run", str(p), "--out",
+                             str(out), "--threads", "2", "--no-progress"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while time.time() - t0 < 120:                       # wait for a few frames
+        try:
+            with h5py.File(h5, "r", locking=False) as f:
+                if len(f["frames/t"]) >= 3:
+                    break
+        except (OSError, KeyError):
+            pass
+        time.sleep(0.2)
+    assert proc.poll() is None, "the run ended before it could be stopped"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    lines = [ln for ln in err.splitlines() if not ln.startswith("[Taichi]")]
+    assert len(lines) == 1 and lines[0].startswith("stopped by SIGINT at t = "), err
+    run = read_run(h5)
+    assert 0 < run.attrs["n_steps"] and run.attrs["stopped"].startswith("SIGINT")
+    assert run.frames["t"][-1] == pytest.approx(run.attrs["n_steps"] * run.attrs["dt"])
+    assert len(run.probes["surface"]["t"]) > 0 and not (out / "summary.json").exists()

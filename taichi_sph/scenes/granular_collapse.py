@@ -437,7 +437,15 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
     t_rest = None
     k = 1
     stopped_early = False
+    stopped = None
+    from ..runner import stop_requested
     while k < n_steps:
+        sig = stop_requested()
+        if sig is not None:             # SIGTERM/SIGINT: the state at the end of this step
+            stopped = sig
+            if k % fr_every != 0:
+                frame(k)
+            break
         try:
             s.step(dt)
         except NeighbourError as e:
@@ -474,6 +482,7 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
                 compile_s=compile_s, n_particles=m["n"], n_column=m["n_col"], x0=x0,
                 fixed=m["fixed"], mass=mass, t_rest=t_rest, at_rest=rest_since is not None,
                 stopped_early=stopped_early, ke_peak=ke0max, n_frames=n_frames,
+                stopped=None if stopped is None else dict(signal=stopped, step=k, t=k * dt),
                 pe_drop=float(h["pe_drop"][-1]), vp=m["vp"],
                 n_fallback=int(m["ops"].n_fallback[None]), repulsion_steps=m["n_rep"][0],
                 viscosity_alpha=m["alpha"], viscosity_nu=cfg.viscosity_nu_used)
@@ -495,8 +504,9 @@ def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None 
                            backend=info, n_particles=n, n_steps=0, dt=0.0, wall_time_s=0.0,
                            compile_time_s=0.0, config_json=config_json)
     path = out / f"{name}.h5"
-    with RunWriter(path, SCENE, attrs, n, 2, frame_fields=FIELDS,
-                   static={"fixed": fixed.astype(np.int8)}) as w:
+    from ..runner import signal_name, stop_on_signals
+    with stop_on_signals(), RunWriter(path, SCENE, attrs, n, 2, frame_fields=FIELDS,
+                                      static={"fixed": fixed.astype(np.int8)}) as w:
         res = simulate(cfg, opts, writer=w, progress=opts.progress, geometry=geometry)
         h = res["hist"]
         w.write_probe("front", h["t"], np.stack([h["front"], 0 * h["front"]], 1))
@@ -508,9 +518,12 @@ def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None 
                     else float("nan"), ke_final=float(h["ke"][-1]), pe_drop=res["pe_drop"],
                     viscosity_alpha=res["viscosity_alpha"],
                     viscosity_nu=res["viscosity_nu"] if res["viscosity_nu"] is not None
-                    else float("nan"))
+                    else float("nan"),
+                    stopped="" if res["stopped"] is None else
+                    f"{signal_name(res['stopped']['signal'])} at t = {res['stopped']['t']:.4g} s")
     res["path"] = path
-    res["png"] = plot_deposit(res, cfg, out / f"{name}.png") if cfg.png else None
+    res["png"] = plot_deposit(res, cfg, out / f"{name}.png") \
+        if cfg.png and res["stopped"] is None else None
     return res
 
 
@@ -608,6 +621,12 @@ def _main(argv=None):
     flags = {"viscosity": "viscosity_alpha", "no_png": ("png", lambda v: not v)}
     cfg, opts, a = config_from_args(parser(), argv, GranularCollapseConfig, flags)
     res = run(cfg, opts)
+    if res["stopped"] is not None:
+        import sys
+        from .ground_2d import stopped_line
+        line, code = stopped_line(res)
+        print(line, file=sys.stderr)
+        return code
     me = res["measures"]
     a_r = cfg.aspect_ratio
     law = scaling_laws(a_r)

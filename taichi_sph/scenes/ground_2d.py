@@ -355,16 +355,27 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     solver.step(dt)          # first step compiles
     ti.sync()
     compile_s = time.perf_counter() - t0
+    from ..runner import stop_requested
     prog = Progress(m["t_end"], m["n"], enabled=progress, desc=SCENE)
     t_run = time.perf_counter()
+    stopped = None
+    done = 1
     for s in range(2, n_steps + 1):
+        sig = stop_requested()
+        if sig is not None:             # SIGTERM/SIGINT: the state at the end of this step
+            stopped = sig
+            if done % fr_every != 0:
+                grab(done)
+            break
         solver.step(dt)
+        done = s
         if s % fr_every == 0 or s == n_steps:
             grab(s)
             prog.update(s * dt, s)
     ti.sync()
     wall = time.perf_counter() - t_run
     prog.close()
+    n_steps = done
     nrec = n_steps // m["rec_every"] + 1
     tp = np.arange(nrec) * dt * m["rec_every"]
     rv, ra = solver.rec_v.to_numpy(), solver.rec_a.to_numpy()
@@ -372,6 +383,8 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
                          x=(m["x"][i] + shift).tolist())
               for k, (name, i) in enumerate(m["probes"].items())}
     return dict(frames=frames, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall, origin=shift,
+                stopped=None if stopped is None else dict(signal=stopped, step=n_steps,
+                                                          t=n_steps * dt),
                 compile_s=compile_s, n_particles=m["n"], motion=motion, x0=m["x"],
                 balance=m["balance"], site=m["site"])
 
@@ -438,15 +451,20 @@ def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, moti
               "boundary": ((), np.int8)}
     if cfg.material == "mohr-coulomb":
         fields["plastic_strain"] = ((), np.float64)
-    with RunWriter(out / f"{name}.h5", SCENE, attrs, n, 2, frame_fields=fields) as w:
+    from ..runner import signal_name, stop_on_signals
+    with stop_on_signals(), RunWriter(out / f"{name}.h5", SCENE, attrs, n, 2,
+                                      frame_fields=fields) as w:
         res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion, site=site,
                        probes=probes, origin=origin)
         for pname, p in res["probes"].items():
             w.write_probe(pname, p["t"], p["v"], a=p["a"], x=p["x"])
+        st = res["stopped"]
         w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
                     compile_time_s=res["compile_s"], base=base_of(site), input=cfg.input,
-                    height=site.height)
-        exact = exact_reference(cfg, site, motion, res["n_steps"] * res["dt"])
+                    height=site.height, stopped="" if st is None else
+                    f"{signal_name(st['signal'])} at t = {st['t']:.4g} s")
+        exact = None if st is not None else \
+            exact_reference(cfg, site, motion, res["n_steps"] * res["dt"])
         if exact is not None and "B" in res["probes"]:
             res["exact"] = exact
             res["eta_exact"] = surface_eta(res, exact)
@@ -454,8 +472,16 @@ def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, moti
         if res["balance"] is not None:
             w.set_attrs(**{f"balance_{k}": v for k, v in res["balance"].items()})
     res["path"] = out / f"{name}.h5"
-    res["png"] = plot(res, cfg, out, name)
+    res["png"] = plot(res, cfg, out, name) if res["stopped"] is None else None
     return res
+
+
+def stopped_line(res) -> tuple[str, int]:
+    """The line that says where a stopped run stopped and what it kept; its exit code."""
+    from ..runner import signal_name
+    st = res["stopped"]
+    return (f"stopped by {signal_name(st['signal'])} at t = {st['t']:.4g} s (step {st['step']}); "
+            f"the frames and probes so far are in {res['path']}"), 128 + int(st["signal"])
 
 
 def plot(res, cfg, out: Path, name: str = SCENE):
@@ -549,6 +575,11 @@ def _main(argv=None):
     flags = {"viscosity": "viscosity_alpha", "laplacian": "laplacian_alpha", "hyper": "hyper_alpha"}
     cfg, opts, a = config_from_args(parser(), argv, Ground2DConfig, flags)
     res = run(cfg, opts)
+    if res["stopped"] is not None:
+        import sys
+        line, code = stopped_line(res)
+        print(line, file=sys.stderr)
+        return code
     print(f"{SCENE}: {scheme_of(cfg)}")
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.4g} s; "
           f"compile {res['compile_s']:.2f} s, run {res['wall_s']:.2f} s "

@@ -277,6 +277,8 @@ def run_ground(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
     motion = ground_motion(model, cfg)
     res = g2.run(cfg, opts, site=site, motion=motion, name=model.name, probes=probes,
                  origin=origin, config=dict(model=model_dict(model)))
+    if res["stopped"] is not None:                 # no summary of half a run
+        return res
     t_last, snap = res["frames"][-1]
     out = dict(model=model.name, source=model.source, particles="fixed",
                n_particles=int(res["n_particles"]), dp=cfg.dp, kh=cfg.kh, method=cfg.method,
@@ -303,7 +305,6 @@ def run_ground(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
     res["summary"] = out
     res["summary_path"] = Path(opts.out) / "summary.json"
     res["summary_path"].write_text(json.dumps(out, indent=1))
-    res["stopped"] = None
     return res
 
 
@@ -318,6 +319,8 @@ def run_collapse(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
     geo = mdl.collapse_config(model)
     cfg = geo["cfg"] if not cfg_over else dataclasses.replace(geo["cfg"], **cfg_over)
     res = gc.run(cfg, opts, geometry=geo, name=model.name, config=dict(model=model_dict(model)))
+    if res["stopped"] is not None:                 # no summary of half a run
+        return res
     me = res["measures"]
     law = gc.scaling_laws(cfg.aspect_ratio)
     out = dict(model=model.name, source=model.source, analysis="collapse",
@@ -334,7 +337,6 @@ def run_collapse(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
     res["summary"] = out
     res["summary_path"] = Path(opts.out) / "summary.json"
     res["summary_path"].write_text(json.dumps(out, indent=1))
-    res["stopped"] = None
     return res
 
 
@@ -489,6 +491,11 @@ def _main(argv=None):
                       precision=a.precision or ("f64" if model.particles == "fixed" else "f32"),
                       progress=not a.no_progress)
     res = run(model, opts, checkpoint_every=every, resume=resume, **over)
+    if res["stopped"] is not None and (model.analysis == "collapse" or model.particles == "fixed"):
+        from .ground_2d import stopped_line as line_of
+        line, code = line_of(res)
+        print(line, file=sys.stderr)
+        return code
     if model.analysis == "collapse":
         sm = res["summary"]
         print(f"{model.name}: collapse of {sm['n_material']} particles ({sm['n_particles']} with "
