@@ -132,6 +132,9 @@ def test_given_a_collapse_model_then_run_writes_hdf5_xdmf_plot_and_summary(tmp_p
     for f in ("granular_column.h5", "granular_column.xdmf", "granular_column.png", "summary.json"):
         assert (out / f).stat().st_size > 0, f
     run = read_run(out / "granular_column.h5")
+    from taichi_sph.render.video import probe_mp4
+    n, size = probe_mp4(tmp_path / "granular_column.mp4")
+    assert n == run.n_frames
     assert run.attrs["n_steps"] > 0 and run.attrs["dp"] == 0.01
     sm = json.loads((out / "summary.json").read_text())
     assert sm["analysis"] == "collapse" and sm["n_material"] == 20 * 10

@@ -211,6 +211,7 @@ def test_given_a_fixed_particle_model_then_run_writes_hdf5_xdmf_plot_and_summary
     assert r.returncode == 0, r.stderr
     for f in ("level.h5", "level.xdmf", "level.png", "summary.json"):
         assert (out / f).stat().st_size > 0, f
+    assert (tmp_path / "level.mp4").stat().st_size > 10_000           # coloured by plastic strain
     run = read_run(out / "level.h5")
     assert run.attrs["precision"] == "f64" and run.attrs["n_steps"] > 0
     x = run.frames["x"][0]

@@ -265,18 +265,42 @@ def ground_motion(model: mdl.Model, cfg):
     return m
 
 
+#: [output] field -> the run file's field :func:`~taichi_sph.render.render_run` colours by
+VIDEO_FIELD = {"plastic_strain": "plastic_strain", "displacement": "displacement_mag",
+               "softening": "plastic_strain", "v": "speed"}
+
+
+def render_video(model: mdl.Model, opts: RunOptions, res: dict, render: bool):
+    """NAME.mp4 beside the output folder (as a shaken section's) from the run file's frames,
+    coloured by ``[output] field`` (the speed where the run has no such field: an elastic
+    ground has no plastic strain); None when not rendered."""
+    if not render or res["stopped"] is not None:
+        return None
+    from ..io import read_run
+    from ..render import available_fields, render_run
+    names = available_fields(read_run(res["path"], frames=slice(0, 1)))
+    field = VIDEO_FIELD[model.field]
+    field = field if field in names else "speed"
+    fps = max(1.0, min(30.0, 1.0 / model.frame_dt))
+    out = Path(opts.out).parent / f"{model.name}.mp4"
+    return render_run(res["path"], out, field=field, fps=fps,
+                      title=f"{model.name}, {model.method.upper()} dp={model.dp:g} m")
+
+
 def run_ground(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
     """Run a fixed-particle model on the 2D ground's solver (:mod:`.ground_2d`): OUT/NAME.h5
     (+ XDMF), OUT/NAME.png (the first probe's velocity and the plastic zone) and
     OUT/summary.json (each probe's peak velocity relative to the base, peak absolute
     acceleration and final displacement; the exact 1D column's eta where it applies)."""
     from . import ground_2d as g2
+    render = cfg_over.pop("render", model.render)
     cfg, site, origin, probes = ground_site(model)
     if cfg_over:
         cfg = dataclasses.replace(cfg, **cfg_over)
     motion = ground_motion(model, cfg)
     res = g2.run(cfg, opts, site=site, motion=motion, name=model.name, probes=probes,
                  origin=origin, config=dict(model=model_dict(model)))
+    res["video"] = render_video(model, opts, res, render)
     if res["stopped"] is not None:                 # no summary of half a run
         return res
     t_last, snap = res["frames"][-1]
@@ -316,9 +340,11 @@ def run_collapse(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
     OUT/summary.json (run-out, final height, flat top, thrown-out particles, rest time,
     energies)."""
     from . import granular_collapse as gc
+    render = cfg_over.pop("render", model.render)
     geo = mdl.collapse_config(model)
     cfg = geo["cfg"] if not cfg_over else dataclasses.replace(geo["cfg"], **cfg_over)
     res = gc.run(cfg, opts, geometry=geo, name=model.name, config=dict(model=model_dict(model)))
+    res["video"] = render_video(model, opts, res, render)
     if res["stopped"] is not None:                 # no summary of half a run
         return res
     me = res["measures"]
@@ -352,13 +378,11 @@ def run(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
         if checkpoint_every is not None or resume is not None:
             raise ConfigError(f"{model.source}: --checkpoint-every and --resume are for "
                               f"Lagrangian sections; a fixed-particle ground runs in one go")
-        cfg_over.pop("render", None)
         return run_ground(model, opts, **cfg_over)
     if model.analysis == "collapse":
         if checkpoint_every is not None or resume is not None:
             raise ConfigError(f"{model.source}: --checkpoint-every and --resume are for "
                               f"shaking runs; a collapse runs in one go")
-        cfg_over.pop("render", None)
         return run_collapse(model, opts, **cfg_over)
     cfg = model.slope_config(**cfg_over)
     st = structure(model, cfg)
@@ -506,7 +530,7 @@ def _main(argv=None):
               f"{sm['final_height_m']:.4f} m, {sm['n_thrown']} thrown out, "
               + (f"at rest from t = {sm['t_rest_s']:.3f} s" if sm["at_rest"] else
                  "not at rest by the end"))
-        for p in [res["path"], res["png"], res["summary_path"]]:
+        for p in [res["path"], res["png"], res["video"], res["summary_path"]]:
             if p is not None:
                 print(f"  wrote {p} ({Path(p).stat().st_size / 1e6:.1f} MB)")
         return 0
@@ -522,8 +546,9 @@ def _main(argv=None):
         if "eta_exact_1d" in sm:
             print(f"  surface acceleration against the exact 1D column: eta = "
                   f"{sm['eta_exact_1d']:.3g}")
-        for p in [res["path"], res["png"], res["summary_path"]]:
-            print(f"  wrote {p} ({Path(p).stat().st_size / 1e6:.1f} MB)")
+        for p in [res["path"], res["png"], res["video"], res["summary_path"]]:
+            if p is not None:
+                print(f"  wrote {p} ({Path(p).stat().st_size / 1e6:.1f} MB)")
         return 0
     if res["stopped"] is not None:
         line, code = stopped_line(res, f"taichi-sph run {a.model} --out {opts.out}")
