@@ -41,7 +41,7 @@ So a step is kick-drift with the stress updated from the new velocities on the c
 they act in; no gradient weights are stored (grad W and the per-particle L_i, psi_i suffice).
 A snapshot taken between steps therefore holds the new x and v and the stress before the
 increment those velocities will give it (one stress increment, dt times the rate, behind).
-``stress_hook`` (a scene's own wall stress) runs between the passes; ``sort_every`` permutes the
+``walls`` (:mod:`taichi_sph.walls`: rigid walls' stress and contact) run between the passes; ``sort_every`` permutes the
 particles into cell order (everything handed out stays in the original order). ``ghosts``
 (fixed particles only, see :func:`wall_ghosts`): the last particles of the set are images of
 real ones across a wall; between the passes their stress, correction matrix and P are set from
@@ -89,7 +89,7 @@ class Solid2D:
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
                  ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True,
                  pair_lists=True, uniform_constants=True, open_packing=False, softening=None,
-                 base_dashpot=None, free_field=None, energy=False):
+                 base_dashpot=None, free_field=None, energy=False, walls=None):
         assert ps.dim == 2
         self.ps, self.grid, self.ops, self.mat = ps, grid, ops, material
         self.n = ps.n
@@ -251,9 +251,13 @@ class Solid2D:
         self.pid.from_numpy(np.arange(n, dtype=np.int32))
         self._probe_pid = np.asarray(idx, np.int32)
         self._order = None                  # argsort(pid), None while unsorted
-        # a scene's own boundary stress (e.g. walls mirroring the material's stress), called
-        # each step between the stress update and the momentum equation, so the forces see it
-        self.stress_hook = None
+        # rigid walls of fixed particles (a part, see taichi_sph.walls): their stress mirrored
+        # from the material and the contact, each step between the stress update and the
+        # momentum equation, so the forces see them
+        self.walls = None
+        if walls is not None:
+            from .walls import WallContact
+            self.walls = WallContact(self, **walls)
         self.n_sorts = 0
         # Verlet candidates (lagrangian): the grid is binned and every particle's candidates
         # within 2h + skin listed only when some particle has moved skin/2 since the last
@@ -1364,7 +1368,7 @@ class Solid2D:
 
     @ti.kernel
     def _refresh(self):
-        """P and the boundary values again, after a stress_hook changed sigma."""
+        """P and the boundary values again, after the walls changed sigma."""
         for i in range(self.n):
             self.finish_stress(i)
 
@@ -1386,8 +1390,8 @@ class Solid2D:
         self.n_bins += int(rebin)
         if self._pass1(dt, rebuild, True, rebin):
             self.grid.check(self.ps.x)
-        if self.stress_hook is not None:
-            self.stress_hook()
+        if self.walls is not None:
+            self.walls.apply(dt)
             self._refresh()
         if self.n_ghost:
             self._ghost_stress()
@@ -1413,6 +1417,8 @@ class Solid2D:
               self.rstress, self.L, self.psi, self.P, self.f_eq, self.pid]
         if self.soft is not None:
             fs.append(self.eps_hat)
+        if self.walls is not None:
+            fs += self.walls.fields()
         if self.open_packing:
             fs.append(self.e_open)
         if self.has_ff:

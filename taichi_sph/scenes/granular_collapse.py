@@ -20,7 +20,8 @@ compressed (several kPa) after the flow has thinned to a layer of stress-free pa
 pressure holds that layer floating two spacings above the floor.
 
 The contact carries Coulomb friction with the basal friction angle ``base_friction`` (default
-phi: sliding on a rough floor is no easier than shearing the material; see :func:`_contact`).
+phi: sliding on a rough floor is no easier than shearing the material; see
+:func:`taichi_sph.walls._contact`).
 Without it a particle whose own stress has gone to the Mohr-Coulomb apex (zero: 10-18 % of the
 moving particles at a time in the flow at dp 5 mm) rests on the floor's pressure but slides on
 it without friction, and the deposit's front ran out as a one-particle layer.
@@ -122,108 +123,6 @@ def initial_stress(cfg: GranularCollapseConfig, x, depth=None):
     return s
 
 
-@ti.kernel
-def _mirror_boundary_stress(sigma: ti.template(), x: ti.template(), rho: ti.template(),
-                            flags: ti.template(), count: ti.template(), nbr: ti.template(),
-                            w: ti.template(), n: ti.i32, g: float):
-    """sigma_w = sum_j W_wj (sigma_j - rho_j g (y_j - y_w) I) / sum_j W_wj over the moving
-    neighbours j of each fixed particle w (Adami, Hu & Adams 2012's wall pressure, for a stress)."""
-    for i in range(n):
-        if flags[i] & FLAG_FIXED:
-            acc = ti.Matrix.zero(float, 3, 3)
-            ws = 0.0
-            for k in range(count[i]):
-                j = nbr[i, k]
-                if (flags[j] & FLAG_FIXED) == 0:
-                    hyd = rho[j] * g * (x[j][1] - x[i][1])
-                    acc += w[i, k] * (sigma[j] - hyd * ti.Matrix.identity(float, 3))
-                    ws += w[i, k]
-            if ws > 0.0:
-                sigma[i] = acc / ws
-            else:
-                sigma[i] = ti.Matrix.zero(float, 3, 3)
-
-
-@ti.kernel
-def _contact(x: ti.template(), v: ti.template(), rho: ti.template(), vol: ti.template(),
-             flags: ti.template(), normal: ti.template(), sigma: ti.template(),
-             L: ti.template(), count: ti.template(), nbr: ti.template(), dw: ti.template(),
-             n: ti.i32, r0: float, D: float, mu: float, dt: float) -> ti.i32:
-    """The floor and wall contact of each moving particle i, as a velocity kick before the
-    momentum update (so it enters this step's velocity and position, not its strain):
-
-    - repulsion (Monaghan 1994) from fixed particles closer than r0:
-      a = D ((r0/r)^12 - (r0/r)^4) x_ij / r^2;
-    - Coulomb friction with coefficient ``mu``. The normal load N_i is what the fixed
-      neighbours j push i with along their outward normals n_j: the pair's share of the
-      momentum equation, V_j (sigma_i L_i + sigma_j L_j) grad_i W_ij / rho_i, plus the
-      repulsion. The boundary resists sliding (the velocity tangential to the load-weighted
-      normal) with at most mu N_i in all: where the pair stress terms already resist with
-      more (a stressed bottom layer, whose shear stress its own Mohr-Coulomb strength caps)
-      nothing is added; a stress-free particle resting on the floor, which the pair terms
-      carry on the floor's pressure but cannot hold by friction, gets mu N_i. The kick never
-      reverses the tangential velocity.
-
-    Returns how many particles felt the repulsion."""
-    hits = 0
-    for i in range(n):
-        if (flags[i] & FLAG_FIXED) == 0:
-            si = ti.Matrix([[sigma[i][0, 0], sigma[i][0, 1]], [sigma[i][1, 0], sigma[i][1, 1]]])
-            Pi = si @ L[i]
-            a_rep = ti.Vector.zero(float, 2)
-            F = ti.Vector.zero(float, 2)
-            wn = ti.Vector.zero(float, 2)
-            N = 0.0
-            touched = 0
-            for k in range(count[i]):
-                j = nbr[i, k]
-                if flags[j] & FLAG_FIXED:
-                    sj = ti.Matrix([[sigma[j][0, 0], sigma[j][0, 1]],
-                                    [sigma[j][1, 0], sigma[j][1, 1]]])
-                    f = vol[j] * ((Pi + sj @ L[j]) @ dw[i, k]) / rho[i]
-                    xij = x[i] - x[j]
-                    r = xij.norm()
-                    if D > 0.0 and r < r0 and r > 1e-12 * r0:
-                        q = r0 / r
-                        q4 = q * q * q * q
-                        ar = D * (q4 * q4 * q4 - q4) * xij / (r * r)
-                        a_rep += ar
-                        f += ar
-                        touched = 1
-                    fn = ti.max(f.dot(normal[j]), 0.0)
-                    N += fn
-                    wn += fn * normal[j]
-                    F += f
-            vi = v[i] + dt * a_rep
-            if mu > 0.0 and N > 0.0:
-                nb = wn.normalized()
-                vt = vi - vi.dot(nb) * nb
-                slip = vt.norm()
-                if slip > 0.0:
-                    t = vt / slip
-                    resisting = ti.max(-F.dot(t), 0.0)
-                    vi -= ti.min(ti.max(mu * N - resisting, 0.0) * dt, slip) * t
-            v[i] = vi
-            hits += touched
-    return hits
-
-
-def boundary_stress(m):
-    """Assign the wall and floor stress from the material on them (see the module docstring)."""
-    s, g = m["solver"], m["grid"]
-    _mirror_boundary_stress(s.sigma, m["ps"].x, m["ps"].rho, m["ps"].flags, g.count, g.nbr, g.w,
-                            m["n"], s.gravity)
-
-
-def contact(m, dt):
-    """The floor and wall repulsion and friction (see :func:`_contact`); returns how many
-    particles felt the repulsion."""
-    g, ps = m["grid"], m["ps"]
-    return int(_contact(ps.x, ps.v, ps.rho, ps.vol, ps.flags, m["normal"], m["solver"].sigma,
-                        m["solver"].L, g.count, g.nbr, g.dw, m["n"], m["r0"], m["D"], m["mu"],
-                        dt))
-
-
 def build(cfg: GranularCollapseConfig, geometry: dict | None = None):
     """The solver and what a run needs. ``geometry`` (a model file's collapse,
     :func:`taichi_sph.model.collapse_config`): the particles ``x`` (the material's first),
@@ -258,38 +157,25 @@ def build(cfg: GranularCollapseConfig, geometry: dict | None = None):
                            decomposition="plane_strain")
     dt = stable_dt(cfg.dp, vp, cfg.cfl)
     alpha = cfg.viscosity_alpha_used(vp, h)
-    solver = Solid2D(ps, grid, ops, material, G=np.full(n, G), lam=np.full(n, lam),
-                     lagrangian=True, jaumann=True, damping=cfg.damping, gravity=cfg.gravity,
-                     av_alpha=alpha, av_beta=cfg.viscosity_beta,
-                     av_receding=cfg.viscosity_receding_used,
-                     art_stress=cfg.art_stress, capture=cfg.capture, capture_eps=cfg.capture_eps,
-                     motion_acc=None, dp=cfg.dp, open_packing=cfg.open_packing)
-    solver.set_stress(initial_stress(cfg, x, depth))
-    solver.remember_x0()
-    m = dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, fixed=fixed, n_col=n_col, dt=dt,
-             n=n, vp=vp, G=G, lam=lam, r0=cfg.dp, D=cfg.repulsion * cfg.gravity * cfg.height,
-             mu=math.tan(math.radians(cfg.base_friction_used)),
-             alpha=alpha)
-    boundary_stress(m)
-    m["n_rep"] = [0]
     if geometry is None:
         nrm = np.zeros((n, 2))
         nrm[fixed & (x[:, 1] < 0), 1] = 1.0          # floor: up
         nrm[fixed & (x[:, 1] >= 0), 0] = 1.0         # wall: towards +x
     else:
         nrm = np.asarray(geometry["normal"], float)
-    m["normal"] = ti.Vector.field(2, float, shape=n)
-    m["normal"].from_numpy(nrm.astype(ps.x.to_numpy().dtype))
-
-    def walls():
-        """Every step between the stress update and the forces (as the old one-pass step had
-        it): the wall stress mirrored from the updated material, then the contact kick
-        (repulsion and friction), so it enters the next velocity and position update but not
-        this step's strain."""
-        boundary_stress(m)
-        m["n_rep"][0] += contact(m, m["dt"]) > 0
-
-    solver.stress_hook = walls
+    walls = dict(normal=nrm, r0=cfg.dp, D=cfg.repulsion * cfg.gravity * cfg.height,
+                 mu=math.tan(math.radians(cfg.base_friction_used)))
+    solver = Solid2D(ps, grid, ops, material, G=np.full(n, G), lam=np.full(n, lam),
+                     lagrangian=True, jaumann=True, damping=cfg.damping, gravity=cfg.gravity,
+                     av_alpha=alpha, av_beta=cfg.viscosity_beta,
+                     av_receding=cfg.viscosity_receding_used,
+                     art_stress=cfg.art_stress, capture=cfg.capture, capture_eps=cfg.capture_eps,
+                     motion_acc=None, dp=cfg.dp, open_packing=cfg.open_packing, walls=walls)
+    solver.set_stress(initial_stress(cfg, x, depth))
+    solver.remember_x0()
+    solver.walls.mirror_stress()
+    m = dict(ps=ps, grid=grid, ops=ops, solver=solver, x=x, fixed=fixed, n_col=n_col, dt=dt,
+             n=n, vp=vp, G=G, lam=lam, alpha=alpha)
     return m
 
 
@@ -484,7 +370,7 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
                 stopped_early=stopped_early, ke_peak=ke0max, n_frames=n_frames,
                 stopped=None if stopped is None else dict(signal=stopped, step=k, t=k * dt),
                 pe_drop=float(h["pe_drop"][-1]), vp=m["vp"],
-                n_fallback=int(m["ops"].n_fallback[None]), repulsion_steps=m["n_rep"][0],
+                n_fallback=int(m["ops"].n_fallback[None]), repulsion_steps=s.walls.n_repulsion_steps,
                 viscosity_alpha=m["alpha"], viscosity_nu=cfg.viscosity_nu_used)
 
 
