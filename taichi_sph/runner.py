@@ -140,6 +140,50 @@ def check_finite(name: str, arr: np.ndarray, step: int, t: float, limit: float |
             + ". The run was stopped; frames written so far are kept")
 
 
+def step_loop(solver, dt: float, n_steps: int, *, frame, frame_every: int, t_start: float,
+              after_step=None, progress: "Progress | None" = None) -> dict:
+    """The step loop of a run in one stage (the 2D ground, a collapse): ``solver.step(dt)``
+    ``n_steps`` times. The first step runs alone and is timed with what came before it since
+    ``t_start`` (``compile_s``: it compiles the step's kernels); after each later step k,
+    ``after_step(k)`` (the scene's own sampling; a true return ends the run there, with the
+    frame of that step) and ``frame(k)`` at every ``frame_every``-th step and the last.
+    SIGTERM/SIGINT (under :class:`stop_on_signals`) stop the run at the end of a step, with
+    the frame of that step; a neighbour search that fails names the step and time. Returns
+    ``dict(n_steps, stopped, ended_early, compile_s, wall_s)`` (``n_steps``: the steps done;
+    ``stopped``: the signal, or None)."""
+    import taichi as ti
+    from .errors import NeighbourError
+    solver.step(dt)                          # the first step compiles
+    ti.sync()
+    compile_s = time.perf_counter() - t_start
+    t_run = time.perf_counter()
+    k, stopped, early = 1, None, False
+    while k < n_steps:
+        sig = stop_requested()
+        if sig is not None:                  # the state at the end of the last step
+            stopped = sig
+            if k % frame_every != 0:
+                frame(k)
+            break
+        try:
+            solver.step(dt)
+        except NeighbourError as e:
+            raise NeighbourError(f"at step {k + 1}, t = {(k + 1) * dt:.6g} s: {e}; the run was "
+                                 f"stopped, frames written so far are kept") from None
+        k += 1
+        if after_step is not None and after_step(k):
+            early = True
+            frame(k)
+            break
+        if k % frame_every == 0 or k == n_steps:
+            frame(k)
+            if progress is not None:
+                progress.update(k * dt, k)
+    ti.sync()
+    return dict(n_steps=k, stopped=stopped, ended_early=early, compile_s=compile_s,
+                wall_s=time.perf_counter() - t_run)
+
+
 def cli_main(fn, argv=None) -> int:
     """Run fn(argv) turning project errors into one clear line and exit code 2."""
     try:

@@ -62,12 +62,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-import taichi as ti
 
 from .. import backend as _backend
 from ..config import GranularCollapseConfig, RunOptions
-from ..particles import FLAG_FIXED
-from ..errors import NeighbourError
 from ..runner import Progress, add_backend_args, check_finite, cli_main, contract_attrs
 from .common import check_particles
 
@@ -275,7 +272,6 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
     """Collapse the column (backend already initialised; ``geometry`` as :func:`build`).
     Returns the energy history, the final snapshot and the deposit measures; frames are
     streamed to ``writer``."""
-    import taichi as ti
     t0 = time.perf_counter()
     m = build(cfg, geometry)
     s, ps, dt = m["solver"], m["ps"], m["dt"]
@@ -312,54 +308,35 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
         hist["front"].append(float(x[moving, 0].max() + 0.5 * cfg.dp))
         hist["vmax"].append(float(np.sqrt((v[moving] ** 2).sum(1)).max()))
 
-    frame(0)
-    energy(0)
-    s.step(dt)                  # the first step compiles (the hook applies the wall terms)
-    ti.sync()
-    compile_s = time.perf_counter() - t0
-    prog = Progress(cfg.t_end, m["n"], enabled=progress, desc=SCENE)
-    t_run = time.perf_counter()
-    rest_since = None
-    t_rest = None
-    k = 1
-    stopped_early = False
-    stopped = None
-    from ..runner import stop_requested
-    while k < n_steps:
-        sig = stop_requested()
-        if sig is not None:             # SIGTERM/SIGINT: the state at the end of this step
-            stopped = sig
-            if k % fr_every != 0:
-                frame(k)
-            break
-        try:
-            s.step(dt)
-        except NeighbourError as e:
-            raise NeighbourError(f"at step {k + 1}, t = {(k + 1) * dt:.6g} s: {e}; the run was "
-                                 f"stopped, frames written so far are kept") from None
-        k += 1
+    rest = dict(since=None, t=None)
+
+    def after_step(k):
+        """The energies every energy_dt and at the end; at rest (KE below rest_ratio of the
+        potential-energy drop so far, from rest_min_t) for rest_hold: the end, with
+        stop_at_rest."""
         if k % en_every == 0 or k == n_steps:
             energy(k)
             tt = k * dt
             drop = hist["pe_drop"][-1]
-            at_rest = drop > 0 and hist["ke"][-1] < cfg.rest_ratio * drop and tt >= cfg.rest_min_t
-            if at_rest:
-                if rest_since is None:
-                    rest_since = k
-                    t_rest = tt
+            if drop > 0 and hist["ke"][-1] < cfg.rest_ratio * drop and tt >= cfg.rest_min_t:
+                if rest["since"] is None:
+                    rest.update(since=k, t=tt)
             else:
-                rest_since, t_rest = None, None
-            prog.update(tt, k)
-            if cfg.stop_at_rest and rest_since is not None and k - rest_since >= hold_steps:
-                stopped_early = True
-                if k % fr_every != 0:
-                    frame(k)
-                break
-        if k % fr_every == 0 or k == n_steps:
-            frame(k)
-    ti.sync()
-    wall = time.perf_counter() - t_run
+                rest.update(since=None, t=None)
+            return cfg.stop_at_rest and rest["since"] is not None and \
+                k - rest["since"] >= hold_steps
+        return False
+
+    from ..runner import step_loop
+    frame(0)
+    energy(0)
+    prog = Progress(cfg.t_end, m["n"], enabled=progress, desc=SCENE)
+    lp = step_loop(s, dt, n_steps, frame=frame, frame_every=fr_every, t_start=t0,
+                   after_step=after_step, progress=prog)
     prog.close()
+    k, stopped, stopped_early = lp["n_steps"], lp["stopped"], lp["ended_early"]
+    compile_s, wall = lp["compile_s"], lp["wall_s"]
+    rest_since, t_rest = rest["since"], rest["t"]
     final = s.snapshot()
     meas = deposit_measures(cfg, final["x"], x0, m["n_col"])
     h = {key: np.asarray(v) for key, v in hist.items()}

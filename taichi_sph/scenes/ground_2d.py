@@ -329,7 +329,6 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
              site: Site | None = None, probes: dict | None = None, origin=(0.0, 0.0)):
     """Run the ground (``probes`` as :func:`build`); the frames' positions are written shifted
     by ``origin`` [m] (the section's lower-left corner; the solver's lattice starts at 0)."""
-    import taichi as ti
     motion = motion or load_motion(cfg.motion, cfg.motion_format, cfg.motion_units, cfg.motion_dt, cfg.pga)
     t0 = time.perf_counter()
     m = build(cfg, motion, site, probes=probes)
@@ -351,31 +350,13 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
                 out["x"] = out["x"] + shift
             writer.write_frame(step * dt, **out)
 
+    from ..runner import step_loop
     grab(0)
-    solver.step(dt)          # first step compiles
-    ti.sync()
-    compile_s = time.perf_counter() - t0
-    from ..runner import stop_requested
     prog = Progress(m["t_end"], m["n"], enabled=progress, desc=SCENE)
-    t_run = time.perf_counter()
-    stopped = None
-    done = 1
-    for s in range(2, n_steps + 1):
-        sig = stop_requested()
-        if sig is not None:             # SIGTERM/SIGINT: the state at the end of this step
-            stopped = sig
-            if done % fr_every != 0:
-                grab(done)
-            break
-        solver.step(dt)
-        done = s
-        if s % fr_every == 0 or s == n_steps:
-            grab(s)
-            prog.update(s * dt, s)
-    ti.sync()
-    wall = time.perf_counter() - t_run
+    lp = step_loop(solver, dt, n_steps, frame=grab, frame_every=fr_every, t_start=t0,
+                   progress=prog)
     prog.close()
-    n_steps = done
+    n_steps, stopped, compile_s, wall = lp["n_steps"], lp["stopped"], lp["compile_s"], lp["wall_s"]
     nrec = n_steps // m["rec_every"] + 1
     tp = np.arange(nrec) * dt * m["rec_every"]
     rv, ra = solver.rec_v.to_numpy(), solver.rec_a.to_numpy()
