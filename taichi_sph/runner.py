@@ -204,6 +204,41 @@ RUN_FLAGS = {"arch": "arch", "threads": "threads", "precision": "precision", "ou
 PATH_FIELDS = ("motion", "profile", "out")
 
 
+#: annotation (as the config module writes it) -> argparse type of its flag
+_FLAG_TYPES = {"float": float, "float | None": float, "int": int, "int | None": int,
+               "str": str, "str | None": str, "tuple": str, "tuple | None": str}
+
+
+def add_field_flags(p: argparse.ArgumentParser, cls, *, help: dict | None = None,
+                    names: dict | None = None, skip=(), group: str | None = None):
+    """One flag per field of the configuration dataclass ``cls`` (its type, default and name
+    from the field; nothing restated by hand): ``--field-name`` (``names`` renames one, e.g.
+    ``{"viscosity_alpha": "--viscosity"}``; the dest stays the field's), a bool field as
+    ``--name`` / ``--no-name``, a tuple one as comma-separated text (the scene's converter
+    reads it). ``help``: {field: text}, else the field's name in ``cls``'s docstring;
+    ``skip``: the fields a scene gives a flag of its own (a converter, a legacy spelling)."""
+    help, names = help or {}, names or {}
+    g = p.add_argument_group(group) if group else p
+    d = cls()
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        flag = names.get(f.name, "--" + f.name.replace("_", "-"))
+        default = getattr(d, f.name)
+        text = help.get(f.name, f"{cls.__name__}.{f.name} (see its docstring)").replace("%", "%%")
+        kind = str(f.type)
+        if kind == "bool":
+            g.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction,
+                           default=default, help=text)
+            continue
+        if kind not in _FLAG_TYPES:
+            raise TypeError(f"{cls.__name__}.{f.name}: no flag for a field of type {kind}")
+        if kind.startswith("tuple") and default is not None:
+            default = ",".join(f"{v:g}" for v in default)
+        g.add_argument(flag, dest=f.name, type=_FLAG_TYPES[kind], default=default,
+                       help=f"{text} (default: %(default)s)")
+
+
 def add_config_arg(p: argparse.ArgumentParser):
     """Add ``--config FILE.toml`` (see :func:`config_from_args`)."""
     p.add_argument("--config", metavar="FILE.toml", default=None,

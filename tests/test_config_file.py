@@ -134,7 +134,7 @@ def test_given_dests_sees_only_explicit_flags():
     mod = importlib.import_module("taichi_sph.scenes.slope_collapse")
     p = mod.parser()
     assert given_dests(p, ["--phi", "20", "--no-render", "--threads", "2"]) == \
-        {"phi", "no_render", "threads"}
+        {"phi", "render", "threads"}
     assert p.parse_args([]).phi == SlopeConfig().phi          # the defaults are put back
 
 

@@ -440,39 +440,46 @@ def plot_deposit(res, cfg: GranularCollapseConfig, png: Path) -> Path:
 
 
 # ------------------------------------------------------------------------------------ CLI
+#: the flags' help (everything else about a flag comes from its GranularCollapseConfig field)
+HELP = {
+    "method": "sph or cspm", "dp": "particle spacing [m] (Bui: 0.002)", "kh": "support radius / dp",
+    "width": "column width L0 [m]", "height": "column height H0 [m]",
+    "floor_length": "floor (and domain) length from the wall [m]",
+    "floor_rows": "rows of fixed floor particles", "wall_cols": "columns of fixed wall particles",
+    "wall_height": "wall height [m]", "density": "density [kg/m^3]",
+    "youngs_modulus": "Young's modulus [Pa]", "nu": "Poisson's ratio",
+    "phi": "friction angle [deg]", "cohesion": "cohesion [Pa]",
+    "dilation": "dilation angle [deg]",
+    "k0": "initial earth-pressure coefficient (default: Jaky's 1 - sin phi)",
+    "cfl": "time step over dp / Vp",
+    "viscosity_alpha": "instead of --viscosity-nu: the numerical viscosity, Monaghan's alpha "
+                       "relative to h (it vanishes as dp is refined)",
+    "viscosity_nu": "viscosity of the flowing grains [m^2/s] (default 5e-4; see "
+                    "GranularCollapseConfig)",
+    "viscosity_beta": "Monaghan's beta",
+    "viscosity_receding": "with --viscosity: on separating pairs too (default: approaching only)",
+    "art_stress": "Gray-Monaghan artificial stress epsilon (0 = off)",
+    "damping": "viscous damping -c v [1/s] (default 0: the column stops by friction)",
+    "capture": "make the captured free-surface particles stress-free",
+    "repulsion": "strength of the floor and wall repulsion, D = repulsion g H0 (0 = off)",
+    "base_friction": "floor and wall friction angle [deg] (default: phi; 0 = off)",
+    "capture_eps": "capture threshold on |psi| h",
+    "open_packing": "grains spread apart at zero stress stay stress-free until compacted back "
+                    "(c = 0 only; default off)",
+    "gravity": "gravity [m/s^2]", "t_end": "end time [s]", "frame_dt": "frame interval [s]",
+    "energy_dt": "kinetic-energy sampling interval [s]",
+    "rest_ratio": "at rest below this kinetic energy over the potential-energy drop",
+    "stop_at_rest": "end once the column is at rest",
+    "rest_hold": "how long it must stay at rest to stop [s]",
+    "rest_min_t": "no rest before this time [s]", "png": "draw the final deposit",
+}
+
+
 def parser():
-    d = GranularCollapseConfig()
+    from ..runner import add_config_arg, add_field_flags
     p = argparse.ArgumentParser(prog=SCENE, description=__doc__.splitlines()[0])
-    p.add_argument("--method", default=d.method)
-    p.add_argument("--dp", type=float, default=d.dp, help="particle spacing [m] (Bui: 0.002)")
-    p.add_argument("--kh", type=float, default=d.kh)
-    p.add_argument("--phi", type=float, default=d.phi, help="friction angle [deg]")
-    p.add_argument("--cohesion", type=float, default=d.cohesion, help="cohesion [Pa]")
-    p.add_argument("--dilation", type=float, default=d.dilation, help="dilation angle [deg]")
-    p.add_argument("--t-end", type=float, default=d.t_end)
-    p.add_argument("--floor-length", type=float, default=d.floor_length,
-                   help="floor (and domain) length from the wall [m]")
-    p.add_argument("--cfl", type=float, default=d.cfl)
-    p.add_argument("--viscosity-nu", type=float, default=d.viscosity_nu,
-                   help="viscosity of the flowing grains [m^2/s] (default 5e-4; see "
-                        "GranularCollapseConfig)")
-    p.add_argument("--viscosity", type=float, default=d.viscosity_alpha,
-                   help="instead of --viscosity-nu: the numerical viscosity, Monaghan's alpha "
-                        "relative to h (it vanishes as dp is refined)")
-    p.add_argument("--viscosity-receding", action="store_true",
-                   help="with --viscosity: on separating pairs too (default: approaching only)")
-    p.add_argument("--art-stress", type=float, default=d.art_stress)
-    p.add_argument("--damping", type=float, default=d.damping,
-                   help="viscous damping -c v [1/s] (default 0: the column stops by friction)")
-    p.add_argument("--base-friction", type=float, default=d.base_friction,
-                   help="floor and wall friction angle [deg] (default: phi; 0 = off)")
-    p.add_argument("--open-packing", action=argparse.BooleanOptionalAction, default=d.open_packing,
-                   help="grains spread apart at zero stress stay stress-free until compacted "
-                        "back (c = 0 only; default off)")
-    p.add_argument("--frame-dt", type=float, default=d.frame_dt)
-    p.add_argument("--stop-at-rest", action="store_true", help="end once the column is at rest")
-    p.add_argument("--no-png", action="store_true")
-    from ..runner import add_config_arg
+    add_field_flags(p, GranularCollapseConfig, help=HELP,
+                    names={"viscosity_alpha": "--viscosity"})
     add_config_arg(p)
     add_backend_args(p, "renders/granular_collapse")
     return p
@@ -480,9 +487,7 @@ def parser():
 
 def _main(argv=None):
     from ..runner import config_from_args
-    # flags whose dest is not their field's name; every other dest is a field name
-    flags = {"viscosity": "viscosity_alpha", "no_png": ("png", lambda v: not v)}
-    cfg, opts, a = config_from_args(parser(), argv, GranularCollapseConfig, flags)
+    cfg, opts, a = config_from_args(parser(), argv, GranularCollapseConfig)
     res = run(cfg, opts)
     if res["stopped"] is not None:
         import sys

@@ -493,58 +493,51 @@ def plot(res, cfg, out: Path, name: str = SCENE):
     return png
 
 
+#: the flags' help (everything else about a flag comes from its Ground2DConfig field)
+HELP = {
+    "method": "sph or cspm", "dp": "particle spacing [m]", "kh": "support radius / dp",
+    "material": "elastic or mohr-coulomb", "phi": "friction angle [deg]",
+    "cohesion": "cohesion [Pa]", "damping": "viscous damping c [1/s]",
+    "nu": "Poisson's ratio", "vs": "shear-wave velocity [m/s]", "density": "density [kg/m^3]",
+    "width": "ground width [m]",
+    "height": "ground height [m] (a --profile gives its own depth)",
+    "gravity": "gravity [m/s^2]",
+    "profile": "soil-profile TOML (the soil column's format): a horizontally layered ground, "
+               "its layers replacing --height, --vs, --density and --nu",
+    "input": "within (the motion is the base's own; rigid base) or outcrop (a rock outcrop's "
+             "motion through the dashpots of the profile's elastic base)",
+    "motion": "motion file (default: packaged Kobe NIS090)",
+    "motion_format": "auto, at2, smc, knet, jma, two-column, one-column",
+    "motion_units": "g, gal or m/s2 (files that do not say)",
+    "motion_dt": "sampling step [s] (one-column files)",
+    "pga": "scale the motion to this PGA [g]", "t_end": "end time [s] (default: the record)",
+    "cfl": "time step over dp / Vp", "frame_dt": "frame interval [s]",
+    "viscosity_alpha": "artificial viscosity alpha", "viscosity_beta": "artificial viscosity beta",
+    "geostatic": "start from the geostatic stress",
+    "boundary": "mirror (image particles) or paper",
+    "sides": "roller (default) or free-field (with --boundary paper): side columns coupled to "
+             "1D free-field columns of the same layers and base",
+    "momentum": "auto, difference or symmetric",
+    "laplacian_alpha": "Laplacian viscosity alpha, nu = alpha c h (default: 0.01 with mirror, "
+                       "0 with paper)",
+    "dispersion": "auto (compact with CSPM and the difference form), compact or none: the "
+                  "compact-stencil correction of the dispersion",
+    "dispersion_plastic": "auto, on or off: the correction's stiffness on yielded particles too "
+                          "(auto: on above kh 2.6, where it is needed for stability; it smooths "
+                          "the localisation)",
+    "hyper_alpha": "weight of the correction's grid-scale viscosity (default 0.02)",
+    "balance": "on (default) or off: constant forces that make the geostatic stress an exact "
+               "discrete equilibrium (round-off with CSPM, up to 0.5 g on SPH's surface row; "
+               "their size is printed and kept as balance_max_g)",
+}
+
+
 def parser():
-    d = Ground2DConfig()
+    from ..runner import add_config_arg, add_field_flags
     p = argparse.ArgumentParser(prog=SCENE, description=__doc__.splitlines()[0])
-    p.add_argument("--method", default=d.method)
-    p.add_argument("--dp", type=float, default=d.dp)
-    p.add_argument("--kh", type=float, default=d.kh)
-    p.add_argument("--material", default=d.material, help="elastic or mohr-coulomb")
-    p.add_argument("--phi", type=float, default=d.phi, help="friction angle [deg]")
-    p.add_argument("--cohesion", type=float, default=d.cohesion, help="cohesion [Pa]")
-    p.add_argument("--damping", type=float, default=d.damping, help="viscous damping c [1/s]")
-    p.add_argument("--nu", type=float, default=d.nu)
-    p.add_argument("--vs", type=float, default=d.vs)
-    p.add_argument("--density", type=float, default=d.density, help="density [kg/m^3]")
-    p.add_argument("--width", type=float, default=d.width, help="ground width [m]")
-    p.add_argument("--height", type=float, default=d.height,
-                   help="ground height [m] (a --profile gives its own depth)")
-    p.add_argument("--profile", default=None,
-                   help="soil-profile TOML (the soil column's format): a horizontally layered "
-                        "ground, its layers replacing --height, --vs, --density and --nu")
-    p.add_argument("--input", default=d.input,
-                   help="within (the motion is the base's own; rigid base) or outcrop (a rock "
-                        "outcrop's motion through the dashpots of the profile's elastic base)")
-    p.add_argument("--motion", default=None, help="motion file (default: packaged Kobe NIS090)")
-    p.add_argument("--motion-format", default="auto")
-    p.add_argument("--motion-units", default=None)
-    p.add_argument("--motion-dt", type=float, default=None)
-    p.add_argument("--pga", type=float, default=None, help="scale the motion to this PGA [g]")
-    p.add_argument("--t-end", type=float, default=None)
-    p.add_argument("--cfl", type=float, default=d.cfl)
-    p.add_argument("--frame-dt", type=float, default=d.frame_dt)
-    p.add_argument("--viscosity", type=float, default=d.viscosity_alpha, help="artificial viscosity alpha")
-    p.add_argument("--boundary", default=d.boundary, help="mirror (image particles) or paper")
-    p.add_argument("--sides", default=d.sides,
-                   help="roller (default) or free-field (with --boundary paper): side columns "
-                        "coupled to 1D free-field columns of the same layers and base")
-    p.add_argument("--momentum", default=d.momentum, help="auto, difference or symmetric")
-    p.add_argument("--laplacian", type=float, default=d.laplacian_alpha,
-                   help="Laplacian viscosity alpha, nu = alpha c h (default: 0.01 with mirror, 0 with paper)")
-    p.add_argument("--dispersion", default=d.dispersion,
-                   help="auto (compact with CSPM and the difference form), compact or none: the "
-                        "compact-stencil correction of the dispersion")
-    p.add_argument("--dispersion-plastic", default=d.dispersion_plastic,
-                   help="auto, on or off: the correction's stiffness on yielded particles too "
-                        "(auto: on above kh 2.6, where it is needed for stability; it smooths "
-                        "the localisation)")
-    p.add_argument("--hyper", type=float, default=d.hyper_alpha,
-                   help="weight of the correction's grid-scale viscosity (default 0.02)")
-    p.add_argument("--balance", default=d.balance,
-                   help="on (default) or off: constant forces that make the geostatic stress an "
-                        "exact discrete equilibrium (round-off with CSPM, up to 0.5 g on SPH's "
-                        "surface row; their size is printed and kept as balance_max_g)")
-    from ..runner import add_config_arg
+    add_field_flags(p, Ground2DConfig, help=HELP,
+                    names={"viscosity_alpha": "--viscosity", "laplacian_alpha": "--laplacian",
+                           "hyper_alpha": "--hyper"})
     add_config_arg(p)
     add_backend_args(p, "renders/ground_2d")
     return p
@@ -552,9 +545,7 @@ def parser():
 
 def _main(argv=None):
     from ..runner import config_from_args
-    # flags whose dest is not their field's name; every other dest is a field name
-    flags = {"viscosity": "viscosity_alpha", "laplacian": "laplacian_alpha", "hyper": "hyper_alpha"}
-    cfg, opts, a = config_from_args(parser(), argv, Ground2DConfig, flags)
+    cfg, opts, a = config_from_args(parser(), argv, Ground2DConfig)
     res = run(cfg, opts)
     if res["stopped"] is not None:
         import sys

@@ -559,67 +559,66 @@ def plot_crest(res, png, probe="crest"):
     return png
 
 
+#: the flags' help (everything else about a flag comes from its SlopeConfig field)
+HELP = {
+    "method": "sph or cspm", "dp": "particle spacing [m]", "kh": "support radius / dp",
+    "length": "domain length [m]", "foundation_height": "foundation height [m]",
+    "toe_x": "x of the slope's toe [m]", "face_angle": "slope face angle [deg]",
+    "slope_height": "slope height above the foundation [m]",
+    "vs_slope": "shear-wave velocity of the slope [m/s]",
+    "vs_foundation": "shear-wave velocity of the foundation [m/s]",
+    "density": "density [kg/m^3]", "nu": "Poisson's ratio",
+    "cohesion": "peak cohesion [Pa]", "phi": "peak friction angle [deg]",
+    "cohesion_residual": "residual cohesion [Pa]", "phi_residual": "residual friction angle [deg]",
+    "softening": "nonlocal (regularised, with the length --softening-length; the default), "
+                 "paper (residual on the first yield) or none",
+    "softening_length": "the nonlocal law's material length ell [m]",
+    "softening_strain": "the nonlocal equivalent plastic strain at which the residual is reached",
+    "nonlocal_m": "the over-nonlocal factor m (1 = plain nonlocal average)",
+    "ky_g": "yield acceleration [g] for the Newmark estimates in summary.json (default: the "
+            "limit-equilibrium reference's)",
+    "damping": "viscous damping during the shaking [1/s]", "gravity": "gravity [m/s^2]",
+    "motion": "motion file (default: packaged Kobe NIS090)",
+    "motion_format": "auto, at2, smc, knet, jma, two-column, one-column",
+    "motion_units": "g, gal or m/s2 (files that do not say)",
+    "motion_dt": "sampling step [s] (one-column files)",
+    "pga": "target PGA [g] (0.82: JMA Kobe)",
+    "arias_window": "shake with the record's 5-95 % Arias window (else the whole record)",
+    "t_settle": "gravity settling before the shaking [s]",
+    "settle_damping": "viscous damping of the settling [1/s]",
+    "t_after": "time after the shaking [s]",
+    "t_end": "shaking duration [s] (default: the Arias window + t_after)",
+    "cfl": "time step over dp / Vp", "frame_dt": "HDF5 frame interval [s]",
+    "render_dt": "video frame interval [s]",
+    "capture_eps": "capture threshold, relative to the straight-edge |psi|h (default 0.9)",
+    "viscosity_alpha": "Monaghan's artificial viscosity alpha",
+    "viscosity_beta": "Monaghan's artificial viscosity beta",
+    "art_stress": "Gray-Monaghan artificial stress epsilon (0 = off)",
+    "jaumann": "the Jaumann stress rate (--no-jaumann: none)",
+    "rebuild_every": "neighbour rebuild interval in steps (1 = every step, the paper's Case 4)",
+    "sort_every": "steps between sorting particles into cell order (0 = never)",
+    "skin": "Verlet skin of the candidate lists, fraction of 2h (0 = bin every step)",
+    "pair_lists": "keep W and grad W per neighbour pair each step (default: grad W evaluated "
+                  "again in the force sweep, faster)",
+    "field": "colour field of the video", "renderer": "pyvista or ggui",
+    "render": "the MP4 and snapshots (--no-render: none)",
+}
+
+
 def parser():
-    d = SlopeConfig()
+    from ..runner import add_config_arg, add_field_flags
     p = argparse.ArgumentParser(prog=SCENE, description=__doc__.splitlines()[0])
-    p.add_argument("--method", default=d.method)
-    p.add_argument("--dp", type=float, default=d.dp)
-    p.add_argument("--kh", type=float, default=d.kh)
-    p.add_argument("--motion", default=None, help="motion file (default: packaged Kobe NIS090)")
-    p.add_argument("--motion-format", default="auto")
-    p.add_argument("--motion-units", default=None)
-    p.add_argument("--motion-dt", type=float, default=None)
-    p.add_argument("--pga", type=float, default=d.pga, help="target PGA [g] (default 0.82, JMA Kobe)")
-    p.add_argument("--t-end", type=float, default=None, help="shaking duration [s] (default: the Arias window + t_after)")
-    p.add_argument("--t-settle", type=float, default=d.t_settle)
-    p.add_argument("--cohesion", type=float, default=d.cohesion)
-    p.add_argument("--phi", type=float, default=d.phi)
-    p.add_argument("--cohesion-residual", type=float, default=d.cohesion_residual)
-    p.add_argument("--phi-residual", type=float, default=d.phi_residual)
-    p.add_argument("--softening", default=d.softening,
-                   help="nonlocal (regularised, with the length --softening-length; the "
-                        "default), paper (residual on the first yield) or none")
-    p.add_argument("--softening-length", type=float, default=d.softening_length,
-                   help="the nonlocal law's material length ell [m]")
-    p.add_argument("--softening-strain", type=float, default=d.softening_strain,
-                   help="the nonlocal equivalent plastic strain at which the residual is reached")
-    p.add_argument("--nonlocal-m", type=float, default=d.nonlocal_m,
-                   help="the over-nonlocal factor m (1 = plain nonlocal average)")
-    p.add_argument("--ky", dest="ky_g", type=float, default=d.ky_g,
-                   help="yield acceleration [g] for the Newmark estimates in summary.json "
-                        "(default: the limit-equilibrium reference's)")
-    p.add_argument("--cfl", type=float, default=d.cfl)
-    p.add_argument("--capture-eps", type=float, default=d.capture_eps,
-                   help="capture threshold, relative to the straight-edge |psi|h (default 0.9)")
+    add_field_flags(p, SlopeConfig, help=HELP, skip=("capture_relative",),
+                    names={"ky_g": "--ky", "viscosity_alpha": "--viscosity"})
     p.add_argument("--capture-absolute", action="store_true",
                    help="--capture-eps is on |psi|h itself (the paper's form, its 0.5)")
-    p.add_argument("--viscosity", type=float, default=d.viscosity_alpha)
-    p.add_argument("--art-stress", type=float, default=d.art_stress)
-    p.add_argument("--no-jaumann", action="store_true")
-    p.add_argument("--rebuild-every", type=int, default=d.rebuild_every,
-                   help="neighbour rebuild interval in steps (1 = every step, the paper's Case 4)")
-    p.add_argument("--sort-every", type=int, default=d.sort_every,
-                   help="steps between sorting particles into cell order (0 = never)")
-    p.add_argument("--skin", type=float, default=d.skin,
-                   help="Verlet skin of the candidate lists, fraction of 2h (0 = bin every step)")
-    p.add_argument("--pair-lists", action="store_true",
-                   help="keep W and grad W per neighbour pair each step (default: grad W "
-                        "evaluated again in the force sweep, faster)")
-    p.add_argument("--field", default=d.field, help="colour field of the video")
-    p.add_argument("--renderer", default=d.renderer, help="pyvista or ggui")
-    p.add_argument("--no-render", action="store_true")
-    p.add_argument("--frame-dt", type=float, default=d.frame_dt)
-    p.add_argument("--render-dt", type=float, default=d.render_dt)
-    from ..runner import add_config_arg
     add_config_arg(p)
     add_backend_args(p, "renders/slope_collapse", default_precision="f32")
     return p
 
 
 #: flags whose dest is not their field's name; every other dest is a field name
-FLAGS = {"viscosity": "viscosity_alpha", "no_jaumann": ("jaumann", lambda v: not v),
-         "no_render": ("render", lambda v: not v),
-         "capture_absolute": ("capture_relative", lambda v: not v)}
+FLAGS = {"capture_absolute": ("capture_relative", lambda v: not v)}
 
 
 def add_restart_args(p):

@@ -494,34 +494,32 @@ def plot(res, cfg: SoilColumnConfig, fem: dict, png: Path) -> Path:
 
 
 # ------------------------------------------------------------------------------------ CLI
+#: the flags' help (everything else about a flag comes from its SoilColumnConfig field)
+HELP = {"method": "sph or cspm", "kh": "support radius / dp (h = kh dp / 2)",
+        "dp": "particle spacing [m]; must divide H",
+        "t_end": "end time [s] (default: whole record)", "cfl": "time step / (dp / Vs_max)",
+        "frame_times": "comma-separated snapshot times [s] (default 0, T/4, T/2, 3T/4, T)",
+        "probe_dt": "probe sampling interval [s] (default: the record's)",
+        "profile": "soil profile TOML (default: the paper's)",
+        "motion": "ground-motion file (default: NIS090, Kobe 1995)",
+        "motion_format": "auto, at2, smc, knet, jma, two-column, one-column",
+        "motion_units": "g, gal or m/s2 (files that do not say)",
+        "motion_dt": "sampling step [s] (one-column)",
+        "pga": "scale the record to this PGA [g]",
+        "input": "within (motion of the base itself) or outcrop (elastic base only)"}
+
+
 def parser() -> argparse.ArgumentParser:
-    d = SoilColumnConfig()
+    from ..runner import add_config_arg, add_field_flags
     p = argparse.ArgumentParser(
         prog="soil_column_1d", description=__doc__.splitlines()[0] + " Default: the paper's "
         "two-layer 20 m column on a rigid base under the Kobe 1995 Nishi-Akashi NIS090 record, "
         "unscaled (PGA 0.503 g), whole record (40.96 s).")
-    p.add_argument("--method", default=d.method, help="sph or cspm")
-    p.add_argument("--kh", type=float, default=d.kh, help="support radius / dp (h = kh dp / 2)")
-    p.add_argument("--dp", type=float, default=d.dp, help="particle spacing [m]; must divide H")
-    p.add_argument("--t-end", type=float, default=None, help="end time [s] (default: whole record)")
-    p.add_argument("--cfl", type=float, default=d.cfl, help="time step / (dp / Vs_max)")
+    add_field_flags(p, SoilColumnConfig, help=HELP, skip=("viscosity_alpha",))
     p.add_argument("--viscosity", default="auto",
                    help="artificial viscosity alpha (nu = alpha c h; 0 = off); 'auto' (default): "
                         "the least alpha of a ladder for which the eigenvalues of this column's "
                         "operator show no growing mode")
-    p.add_argument("--frame-times", default=None,
-                   help="comma-separated snapshot times [s] (default 0, T/4, T/2, 3T/4, T)")
-    g = p.add_argument_group("soil and ground motion")
-    g.add_argument("--profile", default=None, help="soil profile TOML (default: the paper's)")
-    g.add_argument("--motion", default=None, help="ground-motion file (default: NIS090, Kobe 1995)")
-    g.add_argument("--motion-format", default=d.motion_format,
-                   help="auto, at2, smc, knet, jma, two-column, one-column")
-    g.add_argument("--motion-units", default=None, help="g, gal or m/s2 (files that do not say)")
-    g.add_argument("--motion-dt", type=float, default=None, help="sampling step [s] (one-column)")
-    g.add_argument("--pga", type=float, default=None, help="scale the record to this PGA [g]")
-    g.add_argument("--input", default=d.input,
-                   help="within (motion of the base itself) or outcrop (elastic base only)")
-    from ..runner import add_config_arg
     add_config_arg(p)
     add_backend_args(p, "renders/soil_column_1d")
     return p

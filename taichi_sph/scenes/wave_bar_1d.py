@@ -174,21 +174,20 @@ def plot(res, cfg: WaveBarConfig, png: Path) -> Path:
     return png
 
 
+#: the flags' help (everything else about a flag comes from its WaveBarConfig field)
+HELP = {"method": "sph or cspm", "kh": "support radius / dp (h = kh dp / 2)",
+        "dp": "particle spacing [m]", "length": "bar length [m]",
+        "youngs_modulus": "Young's modulus [Pa]", "density": "density [kg/m^3]",
+        "load": "step or ramp", "sigma0": "load amplitude [Pa]", "ramp_time": "ramp duration [s]",
+        "t_end": "end time [s]", "frame_times": "comma-separated frame times [s]",
+        "cfl": "time step over dp / c", "probe_dt": "probe sampling interval [s]",
+        "viscosity_alpha": "artificial viscosity alpha (nu = alpha c h; 0 = off)"}
+
+
 def parser() -> argparse.ArgumentParser:
-    d = WaveBarConfig()
+    from ..runner import add_config_arg, add_field_flags
     p = argparse.ArgumentParser(prog="wave_bar_1d", description=__doc__.splitlines()[0])
-    p.add_argument("--method", default=d.method, help="sph or cspm")
-    p.add_argument("--kh", type=float, default=d.kh, help="support radius / dp (h = kh dp / 2)")
-    p.add_argument("--dp", type=float, default=d.dp, help="particle spacing [m]")
-    p.add_argument("--load", default=d.load, help="step or ramp")
-    p.add_argument("--sigma0", type=float, default=d.sigma0, help="load amplitude [Pa]")
-    p.add_argument("--ramp-time", type=float, default=d.ramp_time, help="ramp duration [s]")
-    p.add_argument("--t-end", type=float, default=d.t_end, help="end time [s]")
-    p.add_argument("--frame-times", default="10,20", help="comma-separated frame times [s]")
-    p.add_argument("--cfl", type=float, default=d.cfl)
-    p.add_argument("--viscosity", type=float, default=d.viscosity_alpha,
-                   help="artificial viscosity alpha (nu = alpha c h; 0 = off)")
-    from ..runner import add_config_arg
+    add_field_flags(p, WaveBarConfig, help=HELP, names={"viscosity_alpha": "--viscosity"})
     add_config_arg(p)
     add_backend_args(p, "renders/wave_bar_1d")
     return p
@@ -204,8 +203,7 @@ def parse_times(text: str, name: str) -> tuple:
 def _main(argv=None):
     from ..runner import config_from_args
     # flags whose dest is not their field's name; every other dest is a field name
-    flags = {"viscosity": "viscosity_alpha",
-             "frame_times": ("frame_times", lambda v: parse_times(v, "--frame-times"))}
+    flags = {"frame_times": ("frame_times", lambda v: parse_times(v, "--frame-times"))}
     cfg, opts, a = config_from_args(parser(), argv, WaveBarConfig, flags)
     res = run(cfg, opts)
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.4g} s; "
