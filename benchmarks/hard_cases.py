@@ -554,7 +554,7 @@ def run_bar(cfg, m):
     s.advance(0, n_steps, dt, load, zeros, zeros)
     nrec = n_steps // m["record_every"] + 1
     tp = np.arange(nrec) * dt * m["record_every"]
-    rec = s.rec_v.to_numpy()[:nrec].astype(float)
+    rec = s.probe_records(nrec)[0]
     out = {"vmax": float(s.vmax[None]), "finite": bool(np.isfinite(rec).all())}
     for p, (name, i) in enumerate(m["probes"].items()):
         xa = float(m["x"][i])

@@ -90,6 +90,12 @@ class Wave1D:
             self.ray_b.from_numpy(b.astype(rho.dtype))
             self.sig_v = ti.field(float, shape=self.n)
 
+    def probe_records(self, n: int | None = None) -> tuple:
+        """The probes' records so far: (v, a) float arrays (n, n_probes), the first ``n``
+        records (None: all kept)."""
+        n = self.n_records if n is None else min(int(n), self.n_records)
+        return (self.rec_v.to_numpy()[:n].astype(float), self.rec_a.to_numpy()[:n].astype(float))
+
     @ti.func
     def laplacian_v(self, i):
         """Brookshaw: 2 sum_j V_j (v_i - v_j) (x_ij . grad W_ij) / (r^2 + 0.01 h^2), nu_ij = alpha h c_ij."""

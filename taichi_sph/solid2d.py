@@ -1462,6 +1462,17 @@ class Solid2D:
         self.t += dt
 
     # ------------------------------------------------------------------ state out
+    def probe_records(self, n: int | None = None) -> tuple:
+        """The probes' records so far: (v, a) float arrays (n, n_probes, 2) of each probe's
+        velocity (in the solver's frame) and absolute acceleration every ``record_every``
+        steps from the start of the recording, the first ``n`` records (None: all kept)."""
+        n = self.n_records if n is None else min(int(n), self.n_records)
+        return (self.rec_v.to_numpy()[:n].astype(float), self.rec_a.to_numpy()[:n].astype(float))
+
+    def balancing_forces(self) -> np.ndarray:
+        """The constant forces per unit mass [m/s^2] (N, 2) that :meth:`equilibrate` added."""
+        return self.f_eq.to_numpy()
+
     def snapshot(self) -> dict:
         """The state in the original particle order (whatever :meth:`sort_by_cell` did)."""
         m = self.n_own

@@ -234,7 +234,7 @@ def build(cfg: Ground2DConfig, motion, site: Site | None = None, energy: bool = 
         solver.hold_base()             # the symmetric form's at-rest base traction (dashpots)
         if cfg.balance == "on":
             solver.equilibrate(-1.0)   # every particle (interior ones get ~0, see tests)
-            balance = balance_forces(solver.f_eq.to_numpy()[:n_real], x[:n_real], cfg)
+            balance = balance_forces(solver.balancing_forces()[:n_real], x[:n_real], cfg)
     if ff_sides:                       # the side columns' at-rest reaction, then the coupling
         solver.release_sides()
     solver.remember_x0()
@@ -359,8 +359,8 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     n_steps, stopped, compile_s, wall = lp["n_steps"], lp["stopped"], lp["compile_s"], lp["wall_s"]
     nrec = n_steps // m["rec_every"] + 1
     tp = np.arange(nrec) * dt * m["rec_every"]
-    rv, ra = solver.rec_v.to_numpy(), solver.rec_a.to_numpy()
-    probes = {name: dict(t=tp, v=rv[:nrec, k].astype(float), a=ra[:nrec, k].astype(float),
+    rv, ra = solver.probe_records(nrec)
+    probes = {name: dict(t=tp, v=rv[:, k], a=ra[:, k],
                          x=(m["x"][i] + shift).tolist())
               for k, (name, i) in enumerate(m["probes"].items())}
     return dict(frames=frames, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall, origin=shift,

@@ -341,8 +341,8 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
         save_checkpoint(extra)
     nrec = min(m["n_rec"], k_done // m["rec_every"] + 1)
     tp = np.arange(nrec) * dt * m["rec_every"]
-    rv, ra = s.rec_v.to_numpy(), s.rec_a.to_numpy()
-    probes = {name: dict(t=tp, v=rv[:nrec, k].astype(float), a=ra[:nrec, k].astype(float),
+    rv, ra = s.probe_records(nrec)
+    probes = {name: dict(t=tp, v=rv[:, k], a=ra[:, k],
                          x=m["x"][idx].tolist()) for k, (name, idx) in enumerate(m["probes"].items())}
     probes["input"] = dict(t=motion.t, v=np.stack([motion.velocity(), 0 * motion.acc], 1),
                            a=np.stack([motion.acc, 0 * motion.acc], 1))

@@ -359,8 +359,7 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
     nrec, every = m["n_records"], m["record_every"]
     rec_steps = np.arange(nrec) * every
     tp = rec_steps * dt
-    rec_v = solver.rec_v.to_numpy()[:nrec].astype(float)
-    rec_a = solver.rec_a.to_numpy()[:nrec].astype(float)
+    rec_v, rec_a = solver.probe_records(nrec)
     vin = tab["vin"][rec_steps]
     probes = {}
     for p, (name, idx) in enumerate(m["probes"].items()):

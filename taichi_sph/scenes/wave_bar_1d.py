@@ -116,8 +116,7 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
     prog.close()
     nrec = n_steps // m["record_every"] + 1
     tp = np.arange(nrec) * dt * m["record_every"]
-    rec_v = solver.rec_v.to_numpy()[:nrec]
-    rec_a = solver.rec_a.to_numpy()[:nrec]
+    rec_v, rec_a = solver.probe_records(nrec)
     probes = {}
     for p, (name, idx) in enumerate(m["probes"].items()):
         probes[name] = dict(t=tp, v=rec_v[:, p:p + 1].astype(float), a=rec_a[:, p:p + 1].astype(float),
