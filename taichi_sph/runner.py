@@ -141,47 +141,82 @@ def check_finite(name: str, arr: np.ndarray, step: int, t: float, limit: float |
 
 
 def step_loop(solver, dt: float, n_steps: int, *, frame, frame_every: int, t_start: float,
-              after_step=None, progress: "Progress | None" = None) -> dict:
-    """The step loop of a run in one stage (the 2D ground, a collapse): ``solver.step(dt)``
-    ``n_steps`` times. The first step runs alone and is timed with what came before it since
-    ``t_start`` (``compile_s``: it compiles the step's kernels); after each later step k,
-    ``after_step(k)`` (the scene's own sampling; a true return ends the run there, with the
-    frame of that step) and ``frame(k)`` at every ``frame_every``-th step and the last.
-    SIGTERM/SIGINT (under :class:`stop_on_signals`) stop the run at the end of a step, with
-    the frame of that step; a neighbour search that fails names the step and time. Returns
-    ``dict(n_steps, stopped, ended_early, compile_s, wall_s)`` (``n_steps``: the steps done;
-    ``stopped``: the signal, or None)."""
+              after_step=None, progress: "Progress | None" = None, start: int = 0,
+              checkpoint=None, checkpoint_every: float | None = None) -> dict:
+    """The step loop of a run in one stage (the 2D ground, a collapse): ``solver.step(dt)`` up
+    to step ``n_steps``, from step ``start`` (0, or the steps a resumed run had done). The
+    first step of the process runs alone and is timed with what came before it since
+    ``t_start`` (``compile_s``: it compiles the step's kernels). After each step k (but the
+    run's very first), ``after_step(k)`` (the scene's own sampling; a true return ends the run
+    there, with the frame of that step) and ``frame(k)`` at every ``frame_every``-th step and
+    the last. ``checkpoint(k, extra)`` (the scene's: keep the full state) runs every
+    ``checkpoint_every`` seconds of wall time and when a signal stops the run (``extra``: a
+    frame off the frame grid was written for the stop). SIGTERM/SIGINT (under
+    :class:`stop_on_signals`) stop the run at the end of a step, with the frame of that step;
+    a neighbour search that fails names the step and time. Returns ``dict(n_steps, stopped,
+    ended_early, compile_s, wall_s)`` (``n_steps``: the steps done in all; ``stopped``: the
+    signal, or None)."""
     import taichi as ti
     from .errors import NeighbourError
-    solver.step(dt)                          # the first step compiles
-    ti.sync()
-    compile_s = time.perf_counter() - t_start
-    t_run = time.perf_counter()
-    k, stopped, early = 1, None, False
-    while k < n_steps:
-        sig = stop_requested()
-        if sig is not None:                  # the state at the end of the last step
-            stopped = sig
-            if k % frame_every != 0:
-                frame(k)
-            break
+    k, stopped, early = int(start), None, False
+
+    def one(k):
         try:
             solver.step(dt)
         except NeighbourError as e:
-            raise NeighbourError(f"at step {k + 1}, t = {(k + 1) * dt:.6g} s: {e}; the run was "
+            raise NeighbourError(f"at step {k}, t = {k * dt:.6g} s: {e}; the run was "
                                  f"stopped, frames written so far are kept") from None
-        k += 1
+
+    def after(k):
+        """The scene's sampling and the frame of step k; True where the run ends there."""
         if after_step is not None and after_step(k):
-            early = True
             frame(k)
-            break
+            return True
         if k % frame_every == 0 or k == n_steps:
             frame(k)
             if progress is not None:
                 progress.update(k * dt, k)
+        return False
+
+    compile_s = 0.0
+    if k < n_steps:                          # the first step of this process compiles
+        one(k + 1)
+        k += 1
+        ti.sync()
+        compile_s = time.perf_counter() - t_start
+        early = start > 0 and after(k)
+    t_run = last_ck = time.perf_counter()
+    while k < n_steps and not early:
+        sig = stop_requested()
+        if sig is not None:                  # the state at the end of the last step
+            stopped = sig
+            extra = k % frame_every != 0
+            if extra:
+                frame(k)
+            if checkpoint is not None:
+                checkpoint(k, extra)
+            break
+        one(k + 1)
+        k += 1
+        early = after(k)
+        if checkpoint_every and checkpoint is not None and \
+                time.perf_counter() - last_ck >= checkpoint_every:
+            checkpoint(k, False)
+            last_ck = time.perf_counter()
     ti.sync()
     return dict(n_steps=k, stopped=stopped, ended_early=early, compile_s=compile_s,
                 wall_s=time.perf_counter() - t_run)
+
+
+def stopped_line(res, command: str) -> tuple[str, int]:
+    """The line that says where a stopped run stopped, what it kept and how to resume it
+    (``command``: the run's command line without --resume); its exit code 128 + signal."""
+    st = res["stopped"]
+    sig = signal_name(st["signal"])
+    line = (f"stopped by {sig} at t = {st['t']:.4g} s (step {st['step']}); the frames and probes "
+            f"so far and a checkpoint are in {res['path']}; resume with: {command} --resume "
+            f"{res['path']}")
+    return line, 128 + int(st["signal"])
 
 
 def cli_main(fn, argv=None) -> int:

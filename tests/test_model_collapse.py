@@ -142,10 +142,11 @@ def test_given_a_collapse_model_then_run_writes_hdf5_xdmf_plot_and_summary(tmp_p
     assert sm["pe_drop_j_m"] > 0
 
 
-def test_given_a_signal_mid_collapse_then_it_stops_with_its_frames_and_true_attributes(
+def test_given_a_signal_mid_collapse_then_it_stops_cleanly_and_resumes_bitwise(
         tmp_path, monkeypatch, ti64):
-    """The collapse asked to stop at step 300 (dp 1 cm): the file reads with n_steps, the
-    stopped attribute and the frame where it stopped; no summary of half a run."""
+    """The collapse asked to stop at step 300 (dp 1 cm, 0.1 s): the file reads with n_steps,
+    the stopped attribute and the frame where it stopped, no summary of half a run; resumed
+    from its checkpoint it ends bitwise as the uninterrupted run."""
     import signal
     from taichi_sph import runner
     from taichi_sph.config import RunOptions
@@ -157,7 +158,7 @@ def test_given_a_signal_mid_collapse_then_it_stops_with_its_frames_and_true_attr
         calls["n"] += 1
         return signal.SIGINT if calls["n"] > 299 else None
     monkeypatch.setattr(runner, "stop_requested", fake)
-    m = dataclasses.replace(mdl.load(COLUMN), dp=0.01)
+    m = dataclasses.replace(mdl.load(COLUMN), dp=0.01, t_end=0.1)
     out = tmp_path / "out"
     res = model_2d.run(m, RunOptions(out=str(out), progress=False))
     assert res["stopped"] == dict(signal=signal.SIGINT, step=300, t=300 * res["dt"])
@@ -165,3 +166,14 @@ def test_given_a_signal_mid_collapse_then_it_stops_with_its_frames_and_true_attr
     assert run.attrs["n_steps"] == 300 and run.attrs["stopped"].startswith("SIGINT at t = ")
     assert run.frames["t"][-1] == pytest.approx(300 * res["dt"])
     assert not (out / "summary.json").exists() and not (out / "granular_column.png").exists()
+    monkeypatch.undo()
+    full = model_2d.run(m, RunOptions(out=str(tmp_path / "full"), progress=False), render=False)
+    r = model_2d.run(m, RunOptions(out=str(out), progress=False), render=False,
+                     resume=out / "granular_column.h5")        # resumed: the whole run's
+    assert r["stopped"] is None
+    a, c = read_run(tmp_path / "full" / "granular_column.h5"), read_run(out / "granular_column.h5")
+    assert c.attrs["n_steps"] == a.attrs["n_steps"] and c.n_frames == a.n_frames
+    for f in a.frame_fields:
+        assert np.array_equal(a.frames[f], c.frames[f]), f
+    assert np.array_equal(a.probes["front"]["v"], c.probes["front"]["v"])
+    assert r["summary"]["runout_m"] == full["summary"]["runout_m"]

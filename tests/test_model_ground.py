@@ -233,11 +233,12 @@ def _stop_after(monkeypatch, n_calls, signum):
     monkeypatch.setattr(runner, "stop_requested", fake)
 
 
-def test_given_a_signal_mid_run_then_the_ground_stops_with_its_frames_probes_and_true_attributes(
+def test_given_a_signal_mid_run_then_the_ground_stops_cleanly_and_resumes_bitwise(
         tmp_path, monkeypatch, ti64):
     """The 2D ground (a fixed-particle model's solver) asked to stop at step 500: the file
-    reads, its n_steps and stopped attributes are true, the probes end where it stopped, and
-    what it wrote equals the uninterrupted run's first steps."""
+    reads, its n_steps and stopped attributes are true, the probes end where it stopped, what
+    it wrote equals the uninterrupted run's first steps, and resumed from its checkpoint it
+    ends bitwise as the uninterrupted run."""
     import signal
     from taichi_sph.config import Ground2DConfig, RunOptions
     from taichi_sph.io import read_run
@@ -247,7 +248,8 @@ def test_given_a_signal_mid_run_then_the_ground_stops_with_its_frames_probes_and
     _stop_after(monkeypatch, 500 - 1, signal.SIGTERM)
     res = g2.run(cfg, RunOptions(out=str(tmp_path / "b"), progress=False))
     assert res["stopped"]["signal"] == signal.SIGTERM and res["stopped"]["step"] == 500
-    assert res["png"] is None and g2.stopped_line(res)[1] == 143
+    from taichi_sph.runner import stopped_line
+    assert res["png"] is None and stopped_line(res, "taichi-sph run ground_2d")[1] == 143
     a, b = read_run(tmp_path / "a" / "ground_2d.h5"), read_run(tmp_path / "b" / "ground_2d.h5")
     assert b.attrs["n_steps"] == 500 and b.attrs["stopped"].startswith("SIGTERM at t = ")
     assert b.attrs["dt"] == a.attrs["dt"]
@@ -258,9 +260,21 @@ def test_given_a_signal_mid_run_then_the_ground_stops_with_its_frames_probes_and
     n = len(b.probes["B"]["t"])
     assert b.probes["B"]["t"][-1] <= 500 * b.attrs["dt"] + 1e-12
     assert np.array_equal(a.probes["B"]["v"][:n], b.probes["B"]["v"])
+    monkeypatch.undo()
+    r = g2.run(cfg, RunOptions(out=str(tmp_path / "b"), progress=False),
+               resume=tmp_path / "b" / "ground_2d.h5")           # resumed: the whole run's
+    assert r["stopped"] is None and not (tmp_path / "b" / "ground_2d.h5.interrupted").exists()
+    c = read_run(tmp_path / "b" / "ground_2d.h5")
+    assert c.attrs["n_steps"] == a.attrs["n_steps"] and c.attrs["resumed_from"]
+    assert c.n_frames == a.n_frames and np.array_equal(a.frames["t"], c.frames["t"])
+    for f in a.frame_fields:
+        assert np.array_equal(a.frames[f], c.frames[f]), f
+    for k in ("t", "v", "a"):
+        assert np.array_equal(a.probes["B"][k], c.probes["B"][k]), k
 
 
-def test_given_a_signal_to_a_fixed_ground_run_then_it_exits_130_with_one_line_and_a_readable_file(
+@pytest.mark.slow
+def test_given_a_signal_to_a_fixed_ground_run_then_it_exits_130_with_one_line_and_resumes(
         tmp_path):
     import signal
     import subprocess
@@ -268,7 +282,7 @@ def test_given_a_signal_to_a_fixed_ground_run_then_it_exits_130_with_one_line_an
     import time
     import h5py
     from taichi_sph.io import read_run
-    p = _write(tmp_path, GROUND.replace("t_end = 0.5", "t_end = 60.0"))
+    p = _write(tmp_path, GROUND.replace("t_end = 0.5", "t_end = 20.0"))
     out = tmp_path / "out"
     h5 = out / "level.h5"
     proc = subprocess.Popen([sys.executable, "-m", "taichi_sph.cli", "run", str(p), "--out",
@@ -293,3 +307,11 @@ def test_given_a_signal_to_a_fixed_ground_run_then_it_exits_130_with_one_line_an
     assert 0 < run.attrs["n_steps"] and run.attrs["stopped"].startswith("SIGINT")
     assert run.frames["t"][-1] == pytest.approx(run.attrs["n_steps"] * run.attrs["dt"])
     assert len(run.probes["surface"]["t"]) > 0 and not (out / "summary.json").exists()
+    assert "--resume" in lines[0]
+    r = subprocess.run([sys.executable, "-m", "taichi_sph.cli", "run", str(p), "--out", str(out),
+                        "--threads", "2", "--no-progress", "--resume", str(h5)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    done = read_run(h5)
+    assert done.attrs["n_steps"] > run.attrs["n_steps"] and done.attrs["stopped"] == ""
+    assert (out / "summary.json").exists() and not (out / "level.h5.interrupted").exists()

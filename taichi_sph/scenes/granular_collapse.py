@@ -65,6 +65,7 @@ import numpy as np
 
 from .. import backend as _backend
 from ..config import GranularCollapseConfig, RunOptions
+from ..errors import ConfigError
 from ..runner import Progress, add_backend_args, check_finite, cli_main, contract_attrs
 from .common import check_particles
 
@@ -268,10 +269,13 @@ FIELDS = {"stress": ((2, 2), np.float64), "plastic_strain": ((), np.float64),
 
 
 def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer=None,
-             progress: bool = False, geometry: dict | None = None) -> dict:
+             progress: bool = False, geometry: dict | None = None, checkpoint_every=None,
+             resume=None) -> dict:
     """Collapse the column (backend already initialised; ``geometry`` as :func:`build`).
     Returns the energy history, the final snapshot and the deposit measures; frames are
-    streamed to ``writer``."""
+    streamed to ``writer``. ``checkpoint_every`` [s of wall time]: keep the full state (and the
+    energy history) in ``writer``'s file that often and when a signal stops the run;
+    ``resume``: (arrays, scalars, meta) of a checkpoint to continue from."""
     t0 = time.perf_counter()
     m = build(cfg, geometry)
     s, ps, dt = m["solver"], m["ps"], m["dt"]
@@ -309,6 +313,32 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
         hist["vmax"].append(float(np.sqrt((v[moving] ** 2).sum(1)).max()))
 
     rest = dict(since=None, t=None)
+    objs = dict(solver=s, grid=m["grid"], ops=m["ops"], ps=ps, walls=s.walls)
+    start = 0
+    if resume is not None:
+        from ..io import checkpoint as _ckpt
+        arrays, scalars, meta = resume
+        if meta.get("n_particles") != m["n"] or meta.get("dt") != dt:
+            raise ConfigError("the checkpoint is not of this configuration (particles "
+                              f"{meta.get('n_particles')} vs {m['n']}, dt {meta.get('dt')} vs {dt})")
+        _ckpt.scatter(objs, {k: v for k, v in arrays.items() if not k.startswith("loop.")},
+                      scalars)
+        for key in hist:
+            hist[key] = list(arrays[f"loop.hist_{key}"])
+        loop = meta["loop"]
+        start, n_frames = int(loop["k"]), int(loop["n_frames"])
+        rest.update(since=loop["rest_since"], t=loop["t_rest"])
+
+    def save_checkpoint(k, extra):
+        if writer is None:
+            return
+        from ..io import checkpoint as _ckpt
+        arrays, scalars = _ckpt.gather(objs)
+        for key, v in hist.items():
+            arrays[f"loop.hist_{key}"] = np.asarray(v, float)
+        writer.write_checkpoint(arrays, scalars, dict(
+            loop=dict(k=k, n_frames=n_frames - int(extra), rest_since=rest["since"],
+                      t_rest=rest["t"]), n_particles=m["n"], dt=dt))
 
     def after_step(k):
         """The energies every energy_dt and at the end; at rest (KE below rest_ratio of the
@@ -328,11 +358,13 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
         return False
 
     from ..runner import step_loop
-    frame(0)
-    energy(0)
+    if resume is None:
+        frame(0)
+        energy(0)
     prog = Progress(cfg.t_end, m["n"], enabled=progress, desc=SCENE)
     lp = step_loop(s, dt, n_steps, frame=frame, frame_every=fr_every, t_start=t0,
-                   after_step=after_step, progress=prog)
+                   after_step=after_step, progress=prog, start=start,
+                   checkpoint=save_checkpoint, checkpoint_every=checkpoint_every)
     prog.close()
     k, stopped, stopped_early = lp["n_steps"], lp["stopped"], lp["ended_early"]
     compile_s, wall = lp["compile_s"], lp["wall_s"]
@@ -352,9 +384,12 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
 
 
 def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None = None,
-        name: str = SCENE, config: dict | None = None) -> dict:
+        name: str = SCENE, config: dict | None = None, checkpoint_every=None,
+        resume=None) -> dict:
     """Initialise the backend, collapse, write ``OUT/NAME.h5`` and the deposit PNG
-    (``geometry`` as :func:`build`; a model file's ``config`` is stored beside the scene's)."""
+    (``geometry`` as :func:`build`; a model file's ``config`` is stored beside the scene's).
+    Restart (``checkpoint_every``, ``resume``: a run file with a checkpoint) as
+    :func:`taichi_sph.scenes.ground_2d.run`."""
     from ..io import RunWriter
     info = _backend.init(opts.arch, opts.threads, opts.precision)
     out = Path(opts.out)
@@ -368,9 +403,22 @@ def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None 
                            compile_time_s=0.0, config_json=config_json)
     path = out / f"{name}.h5"
     from ..runner import signal_name, stop_on_signals
+    state = old = None
+    interrupted = path.with_name(path.name + ".interrupted")
+    if resume is not None:
+        from ..io import checkpoint as _ckpt
+        from ..io import read_run
+        state = _ckpt.read(resume)
+        old = read_run(resume, frames=slice(0, state[2]["loop"]["n_frames"]))
+        if Path(resume).resolve() == path.resolve():
+            Path(resume).replace(interrupted)
     with stop_on_signals(), RunWriter(path, SCENE, attrs, n, 2, frame_fields=FIELDS,
                                       static={"fixed": fixed.astype(np.int8)}) as w:
-        res = simulate(cfg, opts, writer=w, progress=opts.progress, geometry=geometry)
+        if old is not None:                  # the frames before the checkpoint
+            for k in range(old.n_frames):
+                w.write_frame(old.frames["t"][k], **{f: old.frames[f][k] for f in ["x", "v", *FIELDS]})
+        res = simulate(cfg, opts, writer=w, progress=opts.progress, geometry=geometry,
+                       checkpoint_every=checkpoint_every, resume=state)
         h = res["hist"]
         w.write_probe("front", h["t"], np.stack([h["front"], 0 * h["front"]], 1))
         me = res["measures"]
@@ -383,7 +431,10 @@ def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None 
                     viscosity_nu=res["viscosity_nu"] if res["viscosity_nu"] is not None
                     else float("nan"),
                     stopped="" if res["stopped"] is None else
-                    f"{signal_name(res['stopped']['signal'])} at t = {res['stopped']['t']:.4g} s")
+                    f"{signal_name(res['stopped']['signal'])} at t = {res['stopped']['t']:.4g} s",
+                    resumed_from="" if resume is None else str(resume))
+    if old is not None and interrupted.exists() and res["stopped"] is None:
+        interrupted.unlink()
     res["path"] = path
     res["png"] = plot_deposit(res, cfg, out / f"{name}.png") \
         if cfg.png and res["stopped"] is None else None
@@ -487,12 +538,23 @@ def parser():
 
 def _main(argv=None):
     from ..runner import config_from_args
-    cfg, opts, a = config_from_args(parser(), argv, GranularCollapseConfig)
-    res = run(cfg, opts)
+    from .slope_collapse import add_restart_args, restart_options
+    p = parser()
+    add_restart_args(p)
+    cfg, opts, a = config_from_args(p, argv, GranularCollapseConfig,
+                                    ignore=("checkpoint_every", "resume"))
+    every, resume, attrs = restart_options(a)
+    if attrs is not None:
+        if attrs.get("scene") != SCENE or "model" in attrs["config"]:
+            raise ConfigError(f"{resume}: not a run of {SCENE} (resume a model file's run with "
+                              f"taichi-sph run MODEL.toml --resume)")
+        cfg = GranularCollapseConfig.from_dict(attrs["config"]["scene"],
+                                               source=f"{resume} (config)")
+    res = run(cfg, opts, checkpoint_every=every, resume=resume)
     if res["stopped"] is not None:
         import sys
-        from .ground_2d import stopped_line
-        line, code = stopped_line(res)
+        from ..runner import stopped_line
+        line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
         print(line, file=sys.stderr)
         return code
     me = res["measures"]

@@ -326,9 +326,13 @@ def laplacian_of(cfg: Ground2DConfig) -> float:
 
 
 def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False, motion=None,
-             site: Site | None = None, probes: dict | None = None, origin=(0.0, 0.0)):
+             site: Site | None = None, probes: dict | None = None, origin=(0.0, 0.0),
+             checkpoint_every=None, resume=None):
     """Run the ground (``probes`` as :func:`build`); the frames' positions are written shifted
-    by ``origin`` [m] (the section's lower-left corner; the solver's lattice starts at 0)."""
+    by ``origin`` [m] (the section's lower-left corner; the solver's lattice starts at 0).
+    ``checkpoint_every`` [s of wall time]: keep the full state in ``writer``'s file that often
+    (and when a signal stops the run); ``resume``: (arrays, scalars, meta) of a checkpoint to
+    continue from (:func:`taichi_sph.io.checkpoint.read`)."""
     motion = motion or load_motion(cfg.motion, cfg.motion_format, cfg.motion_units, cfg.motion_dt, cfg.pga)
     t0 = time.perf_counter()
     m = build(cfg, motion, site, probes=probes)
@@ -336,6 +340,25 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     solver, dt, n_steps = m["solver"], m["dt"], m["n_steps"]
     fr_every = every(cfg.frame_dt, dt)
     frames = []
+    written = [0]
+    objs = dict(solver=solver, grid=m["grid"], ops=m["ops"], ps=m["ps"], ff=solver.ff)
+    start = 0
+    if resume is not None:
+        from ..io import checkpoint as _ckpt
+        arrays, scalars, meta = resume
+        if meta.get("n_particles") != m["n"] or meta.get("dt") != dt:
+            raise ConfigError("the checkpoint is not of this configuration (particles "
+                              f"{meta.get('n_particles')} vs {m['n']}, dt {meta.get('dt')} vs {dt})")
+        _ckpt.scatter(objs, arrays, scalars)
+        start, written[0] = int(meta["loop"]["k"]), int(meta["loop"]["n_frames"])
+
+    def save_checkpoint(k, extra):
+        if writer is None:
+            return
+        from ..io import checkpoint as _ckpt
+        arrays, scalars = _ckpt.gather(objs)
+        writer.write_checkpoint(arrays, scalars, dict(
+            loop=dict(k=k, n_frames=written[0] - int(extra)), n_particles=m["n"], dt=dt))
 
     hint = divergence_hint(cfg)
 
@@ -349,12 +372,15 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
             if shift.any():
                 out["x"] = out["x"] + shift
             writer.write_frame(step * dt, **out)
+            written[0] += 1
 
     from ..runner import step_loop
-    grab(0)
+    if resume is None:
+        grab(0)
     prog = Progress(m["t_end"], m["n"], enabled=progress, desc=SCENE)
     lp = step_loop(solver, dt, n_steps, frame=grab, frame_every=fr_every, t_start=t0,
-                   progress=prog)
+                   progress=prog, start=start, checkpoint=save_checkpoint,
+                   checkpoint_every=checkpoint_every)
     prog.close()
     n_steps, stopped, compile_s, wall = lp["n_steps"], lp["stopped"], lp["compile_s"], lp["wall_s"]
     nrec = n_steps // m["rec_every"] + 1
@@ -364,6 +390,7 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
                          x=(m["x"][i] + shift).tolist())
               for k, (name, i) in enumerate(m["probes"].items())}
     return dict(frames=frames, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall, origin=shift,
+                steps_run=n_steps - start,
                 stopped=None if stopped is None else dict(signal=stopped, step=n_steps,
                                                           t=n_steps * dt),
                 compile_s=compile_s, n_particles=m["n"], motion=motion, x0=m["x"],
@@ -409,10 +436,16 @@ def writer_fields(cfg):
 
 def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, motion=None,
         name: str = SCENE, probes: dict | None = None, origin=(0.0, 0.0),
-        config: dict | None = None) -> dict:
+        config: dict | None = None, checkpoint_every=None, resume=None) -> dict:
     """Run and write OUT/NAME.h5 (+ XDMF) and OUT/NAME.png. A model file's ground gives its
     ``site``, ``motion``, ``probes`` and ``origin`` (see :func:`simulate`) and its own
-    ``config`` record (stored beside the ground's configuration)."""
+    ``config`` record (stored beside the ground's configuration).
+
+    ``checkpoint_every`` [s of wall time]: keep the full state in the HDF5 that often (and
+    always when stopped by SIGTERM/SIGINT); ``resume``: that HDF5, to continue from its
+    checkpoint: its frames up to the checkpoint are carried into the new file (the old one is
+    kept as NAME.h5.interrupted until the resumed run ends), and the resumed run ends bitwise
+    as the uninterrupted one."""
     from ..io import RunWriter
     site = site or load_site(cfg)         # a bad profile fails before the backend starts
     motion = motion or load_motion(cfg.motion, cfg.motion_format, cfg.motion_units,
@@ -433,17 +466,31 @@ def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, moti
     if cfg.material == "mohr-coulomb":
         fields["plastic_strain"] = ((), np.float64)
     from ..runner import signal_name, stop_on_signals
-    with stop_on_signals(), RunWriter(out / f"{name}.h5", SCENE, attrs, n, 2,
-                                      frame_fields=fields) as w:
+    h5 = out / f"{name}.h5"
+    state = old = None
+    interrupted = h5.with_name(h5.name + ".interrupted")
+    if resume is not None:
+        from ..io import checkpoint as _ckpt
+        from ..io import read_run
+        state = _ckpt.read(resume)
+        old = read_run(resume, frames=slice(0, state[2]["loop"]["n_frames"]))
+        if Path(resume).resolve() == h5.resolve():
+            Path(resume).replace(interrupted)
+    with stop_on_signals(), RunWriter(h5, SCENE, attrs, n, 2, frame_fields=fields) as w:
+        if old is not None:                  # the frames before the checkpoint
+            for k in range(old.n_frames):
+                w.write_frame(old.frames["t"][k], **{f: old.frames[f][k] for f in ["x", "v", *fields]})
         res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion, site=site,
-                       probes=probes, origin=origin)
+                       probes=probes, origin=origin, checkpoint_every=checkpoint_every,
+                       resume=state)
         for pname, p in res["probes"].items():
             w.write_probe(pname, p["t"], p["v"], a=p["a"], x=p["x"])
         st = res["stopped"]
         w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
                     compile_time_s=res["compile_s"], base=base_of(site), input=cfg.input,
                     height=site.height, stopped="" if st is None else
-                    f"{signal_name(st['signal'])} at t = {st['t']:.4g} s")
+                    f"{signal_name(st['signal'])} at t = {st['t']:.4g} s",
+                    resumed_from="" if resume is None else str(resume))
         exact = None if st is not None else \
             exact_reference(cfg, site, motion, res["n_steps"] * res["dt"])
         if exact is not None and "B" in res["probes"]:
@@ -452,17 +499,11 @@ def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, moti
             w.set_attrs(eta_exact=res["eta_exact"])
         if res["balance"] is not None:
             w.set_attrs(**{f"balance_{k}": v for k, v in res["balance"].items()})
-    res["path"] = out / f"{name}.h5"
-    res["png"] = plot(res, cfg, out, name) if res["stopped"] is None else None
+    if old is not None and interrupted.exists() and res["stopped"] is None:
+        interrupted.unlink()
+    res["path"] = h5
+    res["png"] = plot(res, cfg, out, name) if res["stopped"] is None and res["frames"] else None
     return res
-
-
-def stopped_line(res) -> tuple[str, int]:
-    """The line that says where a stopped run stopped and what it kept; its exit code."""
-    from ..runner import signal_name
-    st = res["stopped"]
-    return (f"stopped by {signal_name(st['signal'])} at t = {st['t']:.4g} s (step {st['step']}); "
-            f"the frames and probes so far are in {res['path']}"), 128 + int(st["signal"])
 
 
 def plot(res, cfg, out: Path, name: str = SCENE):
@@ -545,17 +586,28 @@ def parser():
 
 def _main(argv=None):
     from ..runner import config_from_args
-    cfg, opts, a = config_from_args(parser(), argv, Ground2DConfig)
-    res = run(cfg, opts)
+    from .slope_collapse import add_restart_args, restart_options
+    p = parser()
+    add_restart_args(p)
+    cfg, opts, a = config_from_args(p, argv, Ground2DConfig, ignore=("checkpoint_every", "resume"))
+    every, resume, attrs = restart_options(a)
+    if attrs is not None:
+        if attrs.get("scene") != SCENE or "model" in attrs["config"]:
+            raise ConfigError(f"{resume}: not a run of {SCENE} (resume a model file's run with "
+                              f"taichi-sph run MODEL.toml --resume)")
+        cfg = Ground2DConfig.from_dict(attrs["config"]["scene"], source=f"{resume} (config)")
+    res = run(cfg, opts, checkpoint_every=every, resume=resume)
     if res["stopped"] is not None:
         import sys
-        line, code = stopped_line(res)
+        from ..runner import stopped_line
+        line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
         print(line, file=sys.stderr)
         return code
     print(f"{SCENE}: {scheme_of(cfg)}")
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.4g} s; "
           f"compile {res['compile_s']:.2f} s, run {res['wall_s']:.2f} s "
-          f"({res['n_particles'] * res['n_steps'] / max(res['wall_s'], 1e-9):.3g} particle-steps/s)")
+          f"({res['n_particles'] * res['steps_run'] / max(res['wall_s'], 1e-9):.3g} particle-steps/s"
+          + (f", resumed at step {res['n_steps'] - res['steps_run']})" if resume else ")"))
     if res["balance"] is not None:
         b = res["balance"]
         print(f"{SCENE}: balancing forces at the geostatic start: largest {b['max_g']:.3g} g "

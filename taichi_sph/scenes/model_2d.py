@@ -287,7 +287,8 @@ def render_video(model: mdl.Model, opts: RunOptions, res: dict, render: bool):
                       title=f"{model.name}, {model.method.upper()} dp={model.dp:g} m")
 
 
-def run_ground(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
+def run_ground(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
+               **cfg_over) -> dict:
     """Run a fixed-particle model on the 2D ground's solver (:mod:`.ground_2d`): OUT/NAME.h5
     (+ XDMF), OUT/NAME.png (the first probe's velocity and the plastic zone) and
     OUT/summary.json (each probe's peak velocity relative to the base, peak absolute
@@ -299,7 +300,8 @@ def run_ground(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
         cfg = dataclasses.replace(cfg, **cfg_over)
     motion = ground_motion(model, cfg)
     res = g2.run(cfg, opts, site=site, motion=motion, name=model.name, probes=probes,
-                 origin=origin, config=dict(model=model_dict(model)))
+                 origin=origin, config=dict(model=model_dict(model)),
+                 checkpoint_every=checkpoint_every, resume=resume)
     res["video"] = render_video(model, opts, res, render)
     if res["stopped"] is not None:                 # no summary of half a run
         return res
@@ -334,7 +336,8 @@ def run_ground(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
 
 # ------------------------------------------------------------------------------ collapse
 
-def run_collapse(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
+def run_collapse(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
+                 **cfg_over) -> dict:
     """Run a collapse model on the granular collapse's solver (:mod:`.granular_collapse`):
     OUT/NAME.h5 (+ XDMF), OUT/NAME.png (the deposit and the kinetic energy) and
     OUT/summary.json (run-out, final height, flat top, thrown-out particles, rest time,
@@ -343,7 +346,8 @@ def run_collapse(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
     render = cfg_over.pop("render", model.render)
     geo = mdl.collapse_config(model)
     cfg = geo["cfg"] if not cfg_over else dataclasses.replace(geo["cfg"], **cfg_over)
-    res = gc.run(cfg, opts, geometry=geo, name=model.name, config=dict(model=model_dict(model)))
+    res = gc.run(cfg, opts, geometry=geo, name=model.name, config=dict(model=model_dict(model)),
+                 checkpoint_every=checkpoint_every, resume=resume)
     res["video"] = render_video(model, opts, res, render)
     if res["stopped"] is not None:                 # no summary of half a run
         return res
@@ -371,19 +375,15 @@ def run_collapse(model: mdl.Model, opts: RunOptions, **cfg_over) -> dict:
 def run(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
         **cfg_over) -> dict:
     """Run a model (``cfg_over``: SlopeConfig fields to override, e.g. t_end; Ground2DConfig
-    fields for a fixed-particle one); restart as :func:`~taichi_sph.scenes.slope_collapse.run`
-    (Lagrangian sections)."""
+    fields for a fixed-particle one); restart (``checkpoint_every``, ``resume``) as
+    :func:`~taichi_sph.scenes.slope_collapse.run`, for every kind of model."""
     from . import slope_collapse as sc
     if model.particles == "fixed":
-        if checkpoint_every is not None or resume is not None:
-            raise ConfigError(f"{model.source}: --checkpoint-every and --resume are for "
-                              f"Lagrangian sections; a fixed-particle ground runs in one go")
-        return run_ground(model, opts, **cfg_over)
+        return run_ground(model, opts, checkpoint_every=checkpoint_every, resume=resume,
+                          **cfg_over)
     if model.analysis == "collapse":
-        if checkpoint_every is not None or resume is not None:
-            raise ConfigError(f"{model.source}: --checkpoint-every and --resume are for "
-                              f"shaking runs; a collapse runs in one go")
-        return run_collapse(model, opts, **cfg_over)
+        return run_collapse(model, opts, checkpoint_every=checkpoint_every, resume=resume,
+                            **cfg_over)
     cfg = model.slope_config(**cfg_over)
     st = structure(model, cfg)
 
@@ -408,6 +408,8 @@ def model_from_dict(d: dict) -> mdl.Model:
     d["regions"] = tuple(mdl.Region(r["name"], r["material"], tuple(map(tuple, r["polygon"])))
                          for r in d["regions"])
     d["probes"] = tuple(mdl.Probe(**p) for p in d["probes"])
+    d["walls"] = tuple(mdl.Wall(w["name"], tuple(map(tuple, w["polygon"])), tuple(w["normal"]))
+                       for w in d.get("walls", ()))
     d["numerics"] = tuple(tuple(kv) for kv in d["numerics"])
     return mdl.Model(**d)
 
@@ -490,16 +492,22 @@ def parser(prog="taichi-sph run MODEL.toml", restart=False):
 
 def _main(argv=None):
     import sys
-    from .slope_collapse import restart_options, stopped_line
+    from ..runner import stopped_line
+    from .slope_collapse import restart_options
     a = parser(restart=True).parse_args(argv)
     every, resume, attrs = restart_options(a)
     if attrs is not None:
-        stored = attrs["config"]["scene"]
-        if not isinstance(stored, dict) or "model" not in stored:
+        conf = attrs["config"]
+        stored = conf.get("scene")
+        if isinstance(stored, dict) and "model" in stored:        # a shaken section
+            model = model_from_dict(stored["model"])
+            over = {k: v for k, v in stored["numerics"].items()
+                    if v != model.slope_config().to_dict()[k]}
+        elif "model" in conf:                                     # a fixed ground, a collapse
+            model = model_from_dict(conf["model"])
+            over = {}
+        else:
             raise ConfigError(f"{resume}: not a run of a model file")
-        model = model_from_dict(stored["model"])
-        over = {k: v for k, v in stored["numerics"].items()
-                if v != model.slope_config().to_dict()[k]}
     else:
         model = mdl.load(a.model)
         over = {}
@@ -516,8 +524,7 @@ def _main(argv=None):
                       progress=not a.no_progress)
     res = run(model, opts, checkpoint_every=every, resume=resume, **over)
     if res["stopped"] is not None and (model.analysis == "collapse" or model.particles == "fixed"):
-        from .ground_2d import stopped_line as line_of
-        line, code = line_of(res)
+        line, code = stopped_line(res, f"taichi-sph run {a.model} --out {opts.out}")
         print(line, file=sys.stderr)
         return code
     if model.analysis == "collapse":

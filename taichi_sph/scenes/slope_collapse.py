@@ -31,7 +31,7 @@ from .. import backend as _backend
 from ..config import RunOptions, SlopeConfig
 from ..errors import ConfigError, NeighbourError
 from ..runner import (Progress, add_backend_args, check_finite, cli_main, contract_attrs,
-                      signal_name)
+                      signal_name, stopped_line)
 from .common import load_motion, step_plan
 
 SCENE = "slope_collapse"
@@ -644,16 +644,6 @@ def restart_options(a):
     if not isinstance(attrs.get("config"), dict) or "scene" not in attrs["config"]:
         raise ConfigError(f"{a.resume}: the run file has no configuration to resume from")
     return every, a.resume, attrs
-
-
-def stopped_line(res, command):
-    """The line that says where a stopped run stopped and how to resume it; its exit code."""
-    st = res["stopped"]
-    sig = signal_name(st["signal"])
-    line = (f"stopped by {sig} at t = {st['t']:.4g} s (step {st['step']}); the frames and probes "
-            f"so far and a checkpoint are in {res['path']}; resume with: {command} --resume "
-            f"{res['path']}")
-    return line, 128 + int(st["signal"])
 
 
 def _main(argv=None):
