@@ -140,72 +140,84 @@ def check_finite(name: str, arr: np.ndarray, step: int, t: float, limit: float |
             + ". The run was stopped; frames written so far are kept")
 
 
+def run_steps(n_steps: int, *, advance, t_start: float, start: int = 0, checkpoint=None,
+              checkpoint_every: float | None = None, on_stop=None) -> dict:
+    """The driver of every 2D run's steps: ``advance(g)`` does step g (1-based, counted over
+    the whole run, its stages included) and whatever the scene does after it (frames,
+    sampling, the start of a stage), returning ``(written, end)``: whether it wrote a frame,
+    whether the run ends there. From step ``start`` (0, or the steps a resumed run had done)
+    to ``n_steps``. The first step of the process is timed with what came before it since
+    ``t_start`` (``compile_s``: it compiles the step's kernels). ``checkpoint(g, extra)``
+    (the scene's: keep the full state) runs every ``checkpoint_every`` seconds of wall time
+    and when SIGTERM/SIGINT (under :class:`stop_on_signals`) stop the run at the end of a
+    step; then ``on_stop(g, written)`` first writes what the scene keeps of that moment and
+    returns ``extra`` (a frame off the frame grid was written). Returns ``dict(n_steps,
+    stopped, ended_early, compile_s, wall_s)`` (``n_steps``: the steps done in all;
+    ``stopped``: the signal, or None)."""
+    import taichi as ti
+    g, stopped, end, written = int(start), None, False, True
+    compile_s = 0.0
+    if g < n_steps:                          # the first step of this process compiles
+        g += 1
+        written, end = advance(g)
+        ti.sync()
+        compile_s = time.perf_counter() - t_start
+    t_run = last_ck = time.perf_counter()
+    while g < n_steps and not end:
+        sig = stop_requested()
+        if sig is not None:                  # the state at the end of the last step
+            stopped = sig
+            extra = bool(on_stop(g, written)) if on_stop is not None else False
+            if checkpoint is not None:
+                checkpoint(g, extra)
+            break
+        g += 1
+        written, end = advance(g)
+        if checkpoint_every and checkpoint is not None and \
+                time.perf_counter() - last_ck >= checkpoint_every:
+            checkpoint(g, False)
+            last_ck = time.perf_counter()
+    ti.sync()
+    return dict(n_steps=g, stopped=stopped, ended_early=end, compile_s=compile_s,
+                wall_s=time.perf_counter() - t_run)
+
+
 def step_loop(solver, dt: float, n_steps: int, *, frame, frame_every: int, t_start: float,
               after_step=None, progress: "Progress | None" = None, start: int = 0,
               checkpoint=None, checkpoint_every: float | None = None) -> dict:
-    """The step loop of a run in one stage (the 2D ground, a collapse): ``solver.step(dt)`` up
-    to step ``n_steps``, from step ``start`` (0, or the steps a resumed run had done). The
-    first step of the process runs alone and is timed with what came before it since
-    ``t_start`` (``compile_s``: it compiles the step's kernels). After each step k (but the
-    run's very first), ``after_step(k)`` (the scene's own sampling; a true return ends the run
-    there, with the frame of that step) and ``frame(k)`` at every ``frame_every``-th step and
-    the last. ``checkpoint(k, extra)`` (the scene's: keep the full state) runs every
-    ``checkpoint_every`` seconds of wall time and when a signal stops the run (``extra``: a
-    frame off the frame grid was written for the stop). SIGTERM/SIGINT (under
-    :class:`stop_on_signals`) stop the run at the end of a step, with the frame of that step;
-    a neighbour search that fails names the step and time. Returns ``dict(n_steps, stopped,
-    ended_early, compile_s, wall_s)`` (``n_steps``: the steps done in all; ``stopped``: the
-    signal, or None)."""
-    import taichi as ti
+    """:func:`run_steps` for a run in one stage (the 2D ground, a collapse): each step
+    ``solver.step(dt)``, then (but after the run's very first step) ``after_step(k)`` (the
+    scene's own sampling; a true return ends the run there, with the frame of that step) and
+    ``frame(k)`` at every ``frame_every``-th step and the last; a run stopped by a signal
+    writes the frame of the step it stopped at; a neighbour search that fails names the step
+    and time."""
     from .errors import NeighbourError
-    k, stopped, early = int(start), None, False
 
-    def one(k):
+    def advance(k):
         try:
             solver.step(dt)
         except NeighbourError as e:
             raise NeighbourError(f"at step {k}, t = {k * dt:.6g} s: {e}; the run was "
                                  f"stopped, frames written so far are kept") from None
-
-    def after(k):
-        """The scene's sampling and the frame of step k; True where the run ends there."""
+        if k == 1:                           # the run's first step (it compiled)
+            return False, False
         if after_step is not None and after_step(k):
             frame(k)
-            return True
+            return True, True
         if k % frame_every == 0 or k == n_steps:
             frame(k)
             if progress is not None:
                 progress.update(k * dt, k)
-        return False
+            return True, False
+        return False, False
 
-    compile_s = 0.0
-    if k < n_steps:                          # the first step of this process compiles
-        one(k + 1)
-        k += 1
-        ti.sync()
-        compile_s = time.perf_counter() - t_start
-        early = start > 0 and after(k)
-    t_run = last_ck = time.perf_counter()
-    while k < n_steps and not early:
-        sig = stop_requested()
-        if sig is not None:                  # the state at the end of the last step
-            stopped = sig
-            extra = k % frame_every != 0
-            if extra:
-                frame(k)
-            if checkpoint is not None:
-                checkpoint(k, extra)
-            break
-        one(k + 1)
-        k += 1
-        early = after(k)
-        if checkpoint_every and checkpoint is not None and \
-                time.perf_counter() - last_ck >= checkpoint_every:
-            checkpoint(k, False)
-            last_ck = time.perf_counter()
-    ti.sync()
-    return dict(n_steps=k, stopped=stopped, ended_early=early, compile_s=compile_s,
-                wall_s=time.perf_counter() - t_run)
+    def on_stop(k, written):
+        if not written:
+            frame(k)
+        return not written
+
+    return run_steps(n_steps, advance=advance, t_start=t_start, start=start,
+                     checkpoint=checkpoint, checkpoint_every=checkpoint_every, on_stop=on_stop)
 
 
 def stopped_line(res, command: str) -> tuple[str, int]:

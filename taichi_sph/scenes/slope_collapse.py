@@ -205,8 +205,6 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
     SIGINT (under :class:`~taichi_sph.runner.stop_on_signals`) stops the run at the end of the
     step: the frame of that moment and a checkpoint are written, and ``res["stopped"]`` says
     where (None for a run that ran to its end)."""
-    import taichi as ti
-    from ..runner import stop_requested
     motion = motion or shaking_motion(cfg)
     t0 = time.perf_counter()
     m = build(cfg, motion, structure=structure)
@@ -306,39 +304,31 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
                     t=(loop["g"] - n_first) * dt if loop["g"] > n_first else s.t)
         writer.write_checkpoint(arrays, scalars, meta)
 
-    prog = Progress(1.0, m["n"], enabled=False)
-    compile_s = 0.0
-    if loop["g"] < total:                   # the first step of this process compiles
-        loop["g"] += 1
-        advance(loop["g"])
-        ti.sync()
-        compile_s = time.perf_counter() - t0
-    t_run = time.perf_counter()
+    from ..runner import run_steps
     prog = Progress(cfg.t_settle + m["shake"], m["n"], enabled=progress, desc=desc)
-    last_ck = time.perf_counter()
-    stopped = None
-    written = True                          # the last step wrote a frame
-    while loop["g"] < total:
-        sig = stop_requested()
-        if sig is not None:
-            stopped = sig
-            break
-        loop["g"] += 1
-        written = advance(loop["g"])
-        if checkpoint_every and time.perf_counter() - last_ck >= checkpoint_every:
-            save_checkpoint()
-            last_ck = time.perf_counter()
-    ti.sync()
-    wall = time.perf_counter() - t_run
-    prog.close()
-    k_done = max(loop["g"] - n_first, 0)
-    if stopped is not None:
-        extra = loop["g"] > n_first and not written
+
+    def advance_g(g):
+        loop["g"] = g
+        return advance(g), False
+
+    def checkpoint_at(g, extra):
+        loop["g"] = g
+        save_checkpoint(extra)
+
+    def on_stop(g, written):
+        extra = g > n_first and not written
         if extra:
-            emit(k_done, True)              # the state where it stopped
+            emit(g - n_first, True)         # the state where it stopped
             hist["t"].pop()                 # (not a point of the frame grid's history)
             hist["crest_disp"].pop()
-        save_checkpoint(extra)
+        return extra
+
+    lp = run_steps(total, advance=advance_g, t_start=t0, start=loop["g"],
+                   checkpoint=checkpoint_at if writer is not None else None,
+                   checkpoint_every=checkpoint_every, on_stop=on_stop)
+    prog.close()
+    stopped, compile_s, wall = lp["stopped"], lp["compile_s"], lp["wall_s"]
+    k_done = max(loop["g"] - n_first, 0)
     nrec = min(m["n_rec"], k_done // m["rec_every"] + 1)
     tp = np.arange(nrec) * dt * m["rec_every"]
     rv, ra = s.probe_records(nrec)
