@@ -223,33 +223,25 @@ class Solid2D:
         self.lam.from_numpy(np.asarray(lam, float).astype(ps.rho.to_numpy().dtype))
         rho = ps.rho.to_numpy().astype(float)
         self.cp.from_numpy(np.sqrt((np.asarray(lam) + 2 * np.asarray(G)) / rho).astype(rho.dtype))
-        acc = np.zeros(2) if motion_acc is None else np.asarray(motion_acc, float)
-        self.motion = ti.field(float, shape=max(2, len(acc)))
-        self.motion.from_numpy(np.pad(acc, (0, max(0, 2 - len(acc)))).astype(rho.dtype))
-        self.n_motion = len(acc)
-        self.motion_dt = float(motion_dt)
-        names = list((probes or {}).keys())
-        idx = list((probes or {}).values()) or [0]
-        self.probe_names = names
-        self.n_probes = len(idx)
-        self.probe_idx = ti.field(ti.i32, shape=self.n_probes)
-        self.probe_idx.from_numpy(np.asarray(idx, np.int32))
-        self.record_every = int(record_every)
-        self.n_records = int(n_records)
-        self.rec_v = ti.Vector.field(2, float, shape=(self.n_records, self.n_probes))
-        self.rec_a = ti.Vector.field(2, float, shape=(self.n_records, self.n_probes))
+        # parts (taichi_sph.probes): the input record and the probes; their fields stay
+        # reachable under the solver's names too (the checkpoint gathers them there)
+        from .probes import Excitation, Probes
+        self.excitation = Excitation(motion_acc, motion_dt, rho.dtype)
+        self.motion, self.input_scale = self.excitation.motion, self.excitation.scale
+        self.n_motion, self.motion_dt = self.excitation.n, self.excitation.dt
+        self.probes = Probes(probes, record_every, n_records)
+        self.probe_names, self.n_probes = self.probes.names, self.probes.n
+        self.probe_idx, self.rec_v, self.rec_a = self.probes.idx, self.probes.rec_v, self.probes.rec_a
+        self.record_every, self.n_records = self.probes.record_every, self.probes.n_records
         self.step_count = 0
         self.t = 0.0
         self.recording = True
-        self.input_scale = ti.field(float, shape=())
-        self.input_scale[None] = 1.0
         # memory locality: every sort_every steps (0 = never, lagrangian only) the particles are
         # permuted into the grid's cell order; pid[slot] is the particle in a slot, and
         # everything handed out (snapshot, particle_array, probes) is in the original order
         self.sort_every = int(sort_every) if lagrangian else 0
         self.pid = ti.field(ti.i32, shape=n)
         self.pid.from_numpy(np.arange(n, dtype=np.int32))
-        self._probe_pid = np.asarray(idx, np.int32)
         self._order = None                  # argsort(pid), None while unsorted
         # rigid walls of fixed particles (a part, see taichi_sph.walls): their stress mirrored
         # from the material and the contact, each step between the stress update and the
@@ -553,13 +545,7 @@ class Solid2D:
     # ------------------------------------------------------------------ physics
     @ti.func
     def ground_acc(self, t):
-        s = t / self.motion_dt
-        k = int(ti.floor(s))
-        a = 0.0
-        if k >= 0 and k < self.n_motion - 1:
-            f = s - k
-            a = (1.0 - f) * self.motion[k] + f * self.motion[k + 1]
-        return a * self.input_scale[None]
+        return self.excitation.acc(t)
 
     @ti.func
     def is_free(self, i):
@@ -1061,10 +1047,7 @@ class Solid2D:
             # after the sides have read the columns at t
             self.ff.advance_func(ag, self.damping_f[None], dt)
         if record:
-            for p in range(self.n_probes):
-                q = self.probe_idx[p]
-                self.rec_v[rec_index, p] = self.ps.v[q]
-                self.rec_a[rec_index, p] = self.acc[q] + ti.Vector([ag, 0.0])
+            self.probes.record(rec_index, self.ps.v, self.acc, ag)
         return self.disp2[None]
 
     @ti.func
@@ -1438,7 +1421,7 @@ class Solid2D:
             f.from_numpy(f.to_numpy()[perm])
         pid = self.pid.to_numpy()
         self._order = np.argsort(pid)
-        self.probe_idx.from_numpy(self._order[self._probe_pid].astype(np.int32))
+        self.probes.follow(self._order)
         self.neighbours()
         self.n_sorts += 1
 
@@ -1466,8 +1449,7 @@ class Solid2D:
         """The probes' records so far: (v, a) float arrays (n, n_probes, 2) of each probe's
         velocity (in the solver's frame) and absolute acceleration every ``record_every``
         steps from the start of the recording, the first ``n`` records (None: all kept)."""
-        n = self.n_records if n is None else min(int(n), self.n_records)
-        return (self.rec_v.to_numpy()[:n].astype(float), self.rec_a.to_numpy()[:n].astype(float))
+        return self.probes.records(n)
 
     def balancing_forces(self) -> np.ndarray:
         """The constant forces per unit mass [m/s^2] (N, 2) that :meth:`equilibrate` added."""
