@@ -76,8 +76,8 @@ def _main(argv=None):
 
     plain_build = g2.build
 
-    def build(cfg, motion, site=None):
-        m = plain_build(cfg, motion, site)
+    def build(cfg, motion, site=None, **kw):
+        m = plain_build(cfg, motion, site, **kw)
         if a.gradient == "cubic":
             s, grid, ps = m["solver"], m["grid"], m["ps"]
             x = ps.x.to_numpy().astype(float)
