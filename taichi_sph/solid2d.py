@@ -286,30 +286,15 @@ class Solid2D:
 
     # ------------------------------------------------------------------ set-up
     def _setup_ghosts(self, ghosts):
-        """Image (ghost) particles: the last ``len(src)`` particles of the set, each the image of
-        a real particle ``src`` across a wall; their velocity, stress and correction matrix are
-        copied from it every step (see :func:`wall_ghosts`), so a real particle next to the wall
-        sees a full neighbourhood. Fixed particles only."""
-        self.n_ghost = 0 if ghosts is None else len(ghosts["src"])
+        """Image (ghost) particles: the mirror-images part (:mod:`taichi_sph.mirror`); its
+        fields stay reachable under the solver's names too (the checkpoint gathers them
+        there). Fixed particles only."""
+        from .mirror import MirrorImages
+        self.mirror = MirrorImages(self, ghosts)
+        self.n_ghost = self.mirror.n
         self.n_own = self.n - self.n_ghost
-        ng = max(1, self.n_ghost)
-        self.g_src = ti.field(ti.i32, shape=ng)
-        self.g_vsign = ti.Vector.field(2, float, shape=ng)
-        self.g_ssign = ti.Matrix.field(3, 3, float, shape=ng)
-        self.g_refl = ti.Vector.field(2, float, shape=ng)
-        if not self.n_ghost:
-            return
-        if self.lagrangian:
-            from .errors import ConfigError
-            raise ConfigError("ghost particles are for fixed-particle (Case 3) solids only")
-        src = np.asarray(ghosts["src"], np.int32)
-        if src.min() < 0 or src.max() >= self.n_own:
-            raise ValueError("ghost sources must be real particles (indices < n - n_ghost)")
-        dt_ = self.ps.rho.to_numpy().dtype
-        self.g_src.from_numpy(src)
-        self.g_vsign.from_numpy(np.asarray(ghosts["vsign"], float).astype(dt_))
-        self.g_ssign.from_numpy(np.asarray(ghosts["ssign"], float).astype(dt_))
-        self.g_refl.from_numpy(np.asarray(ghosts["refl"], float).astype(dt_))
+        self.g_src, self.g_vsign = self.mirror.src, self.mirror.vsign
+        self.g_ssign, self.g_refl = self.mirror.ssign, self.mirror.refl
 
     def _setup_dispersion(self, beta, hyper, gate=True):
         """The compact-stencil dispersion correction (fixed particles only; 0 = off, nothing
@@ -375,29 +360,7 @@ class Solid2D:
         full[:self.n_own] = np.asarray(v)
         self.ps.v.from_numpy(full)
         if self.n_ghost:
-            self._ghost_v()
-
-    @ti.kernel
-    def _ghost_v(self):
-        for g in range(self.n_ghost):
-            self.ps.v[self.n_own + g] = self.g_vsign[g] * self.ps.v[self.g_src[g]]
-            if ti.static(self.disp_beta > 0.0):
-                self.u[self.n_own + g] = self.g_vsign[g] * self.u[self.g_src[g]]
-
-    @ti.kernel
-    def _ghost_stress(self):
-        """sigma_g = sigma0_g + S (sigma_s - sigma0_s) (S: the wall's parity of each
-        component, sigma0: the geostatic start at each one's own depth), L_g = R L_s R, and P_g."""
-        for g in range(self.n_ghost):
-            i, s = self.n_own + g, self.g_src[g]
-            self.sigma[i] = self.sigma0[i] + self.g_ssign[g] * (self.sigma[s] - self.sigma0[s])
-            r = self.g_refl[g]
-            self.L[i] = r.outer_product(r) * self.L[s]
-            if ti.static(self.disp_beta > 0.0):
-                self.Gu[i] = self.g_vsign[g].outer_product(r) * self.Gu[s]
-            if ti.static(self.hyper_alpha > 0.0):
-                self.Gv[i] = self.g_vsign[g].outer_product(r) * self.Gv[s]
-            self.finish_stress(i)
+            self.mirror.copy_velocity()
 
     def set_stress(self, s3: np.ndarray):
         a = np.asarray(s3).astype(self.ps.rho.to_numpy().dtype)
@@ -754,7 +717,7 @@ class Solid2D:
         self._current_lists()
         self._pass1(0.0, False, False, False)
         if self.n_ghost:
-            self._ghost_stress()
+            self.mirror.copy_stress()
 
     @ti.kernel
     def _equilibrate(self, threshold: float) -> ti.i32:
@@ -1377,7 +1340,7 @@ class Solid2D:
             self.walls.apply(dt)
             self._refresh()
         if self.n_ghost:
-            self._ghost_stress()
+            self.mirror.copy_stress()
         self.step_count += 1
         rec = self.recording and self.step_count % self.record_every == 0 and \
             self.step_count // self.record_every < self.n_records
@@ -1385,7 +1348,7 @@ class Solid2D:
             self._energy_pre()
         d2 = self._pass2(self.t, dt, int(rec), self.step_count // self.record_every if rec else 0)
         if self.n_ghost:
-            self._ghost_v()
+            self.mirror.copy_velocity()
         if self.energy_on:
             self._energy_post(self.t, dt)
         if self.lagrangian:
