@@ -107,6 +107,9 @@ class Solid2D:
         # av_receding: on separating pairs as well (a linear pair viscosity, compile-time)
         self.av_receding = bool(av_receding)
         self.lap_alpha = float(lap_alpha)
+        from .viscosity import PairViscosity          # the part that computes them
+        self.visc = PairViscosity(self, self.av_alpha, self.av_beta, self.av_receding,
+                                  self.lap_alpha)
         if momentum not in ("symmetric", "difference"):
             from .errors import ConfigError
             raise ConfigError(f"momentum must be symmetric or difference, got {momentum!r}")
@@ -933,9 +936,9 @@ class Solid2D:
                 f += self.stress_pair(i, j, dwk)
                 # j = i adds nothing below (x_ii = 0, grad W_ii = 0); no branches in the sweep
                 if ti.static(self.lap_alpha > 0.0):
-                    extra += self.laplacian_pair(xi, vi, cpi, j, dwk)
+                    extra += self.visc.laplacian_pair(xi, vi, cpi, j, dwk)
                 if ti.static(self.av_alpha > 0.0):
-                    extra -= self.monaghan_pair(xi, vi, cpi, rhoi, j, dwk)
+                    extra -= self.visc.monaghan_pair(xi, vi, cpi, rhoi, j, dwk)
                 if ti.static(self.art_stress > 0.0):
                     fij = self.grid.w[i, k] / self.w_dp
                     f4 = fij * fij * fij * fij
@@ -1033,29 +1036,6 @@ class Solid2D:
     # ------------------------------------------------------------------ energy accounting
     # (compiled only with energy=True: the step is the same code, to the bit, without it)
     @ti.func
-    def laplacian_pair(self, xi, vi, cpi, j, dwk):
-        """Pair j's share of the Laplacian viscosity nu lap(v), nu = lap_alpha c h."""
-        xij = xi - self.ps.x[j]
-        nu = self.lap_alpha * self.h * 0.5 * (cpi + self.cp[j])
-        return 2.0 * nu * self.vol_of(j) * xij.dot(dwk) / \
-            (xij.norm_sqr() + 0.01 * self.h * self.h) * (vi - self.ps.v[j])
-
-    @ti.func
-    def monaghan_pair(self, xi, vi, cpi, rhoi, j, dwk):
-        """m_j Pi_ij grad W_ij of Monaghan's viscosity, acting only on approaching pairs (mu = 0
-        otherwise) unless av_receding; -beta mu |mu| is Monaghan's +beta mu^2 where mu < 0 (to
-        the last bit) and stays dissipative for separating pairs."""
-        xij = xi - self.ps.x[j]
-        vx = (vi - self.ps.v[j]).dot(xij)
-        if ti.static(not self.av_receding):
-            vx = ti.min(vx, 0.0)
-        mu = self.h * vx / (xij.norm_sqr() + 0.01 * self.h * self.h)
-        cbar = 0.5 * (cpi + self.cp[j])
-        rbar = 0.5 * (rhoi + self.rho_of(j))
-        pi_ij = (-self.av_alpha * cbar * mu - self.av_beta * mu * ti.abs(mu)) / rbar
-        return self.mass_of(j) * pi_ij * dwk
-
-    @ti.func
     def _energy_counted(self, i):
         """Whether particle i's stress is a strain of the body (not the dashpot row's assigned
         half-space traction, not a free surface's assigned zero)."""
@@ -1084,9 +1064,9 @@ class Solid2D:
             dwk = self.grid.dw[i, k]
             f += self.stress_pair(i, j, dwk)
             if ti.static(self.lap_alpha > 0.0):
-                visc += self.laplacian_pair(xi, vi, cpi, j, dwk)
+                visc += self.visc.laplacian_pair(xi, vi, cpi, j, dwk)
             if ti.static(self.av_alpha > 0.0):
-                visc -= self.monaghan_pair(xi, vi, cpi, rhoi, j, dwk)
+                visc -= self.visc.monaghan_pair(xi, vi, cpi, rhoi, j, dwk)
             if ti.static(self.disp_beta > 0.0):
                 ldw = self.L[i] @ dwk
                 corr_u += self.compact_minus_wide(i, k, j, ldw, self.u[j] - ui,
