@@ -203,8 +203,6 @@ class Solid2D:
                    "pair_lists=False" if not self.pair_lists else None)
             if why:
                 raise ConfigError(f"the energy accounting does not cover {why}")
-        from .kernels import w_np
-        self.w_dp = float(w_np(self.dp, self.h, 2))   # W(dp) for the artificial-stress factor
         n = self.n
         self.sigma = ti.Matrix.field(3, 3, float, shape=n)
         self.G = ti.field(float, shape=n)
@@ -218,7 +216,9 @@ class Solid2D:
         self.yielded = ti.field(ti.i32, shape=n)
         # the nonlocal softening variable eps_hat (its last value, for output)
         self.eps_hat = ti.field(float, shape=n if softening is not None else 1)
-        self.rstress = ti.Matrix.field(2, 2, float, shape=n)
+        from .art_stress import ArtificialStress       # the part (its R_i field)
+        self.astress = ArtificialStress(self, self.art_stress)
+        self.rstress = self.astress.r
         self.L = ti.Matrix.field(2, 2, float, shape=n)       # CSPM correction A_i^-1 (I for SPH)
         self.psi = ti.Vector.field(2, float, shape=n)        # eq. 3.7
         self.P = ti.Matrix.field(2, 2, float, shape=n)       # V_i sigma_i L_i (symmetric form)
@@ -693,19 +693,7 @@ class Solid2D:
         if ti.static(self.momentum == "symmetric"):
             self.P[i] = self.vol_of(i) * (s2 @ self.L[i])
         if ti.static(self.art_stress > 0.0):
-            # closed-form principal stresses of the in-plane block (robust when they coincide)
-            m = 0.5 * (s2[0, 0] + s2[1, 1])
-            rad = ti.sqrt(0.25 * (s2[0, 0] - s2[1, 1]) ** 2 + s2[0, 1] ** 2)
-            th = 0.5 * ti.atan2(2.0 * s2[0, 1], s2[0, 0] - s2[1, 1])
-            c, sn = ti.cos(th), ti.sin(th)
-            Q = ti.Matrix([[c, -sn], [sn, c]])
-            eig = ti.Vector([m + rad, m - rad])
-            r = ti.Vector.zero(float, 2)
-            rho2 = self.rho_of(i) * self.rho_of(i)
-            for d in ti.static(range(2)):
-                if eig[d] > 0.0:
-                    r[d] = -self.art_stress * eig[d] / rho2
-            self.rstress[i] = Q @ ti.Matrix([[r[0], 0.0], [0.0, r[1]]]) @ Q.transpose()
+            self.astress.update(i, s2)
 
     def equilibrate(self, threshold: float) -> int:
         """Constant forces that make the current stress an exact discrete equilibrium with
@@ -940,9 +928,7 @@ class Solid2D:
                 if ti.static(self.av_alpha > 0.0):
                     extra -= self.visc.monaghan_pair(xi, vi, cpi, rhoi, j, dwk)
                 if ti.static(self.art_stress > 0.0):
-                    fij = self.grid.w[i, k] / self.w_dp
-                    f4 = fij * fij * fij * fij
-                    extra += self.mass_of(j) * f4 * ((self.rstress[i] + self.rstress[j]) @ dwk)
+                    extra += self.astress.pair(i, j, k, dwk)
                 if ti.static(self.disp_beta > 0.0):
                     ldw = self.L[i] @ dwk
                     corr_u += self.compact_minus_wide(i, k, j, ldw, self.u[j] - ui,
