@@ -149,6 +149,8 @@ class Solid2D:
             raise ConfigError("art_stress > 0 needs the kernel values W_ij: build the "
                               "NeighbourGrid with kernel_values=True")
         self.capture, self.capture_eps = bool(capture), float(capture_eps)
+        from .capture import CrackCapture               # the part (compiled with capture only)
+        self.crack = CrackCapture(self, self.capture_eps)
         # pair_lists=False (Lagrangian, rebuilt every step): the step keeps no per-pair lists;
         # both sweeps evaluate grad W_ij again from the Verlet candidates (compile-time)
         self.pair_lists = bool(pair_lists) or not self.lagrangian
@@ -571,10 +573,7 @@ class Solid2D:
         self.L[i] = self.ops.invert(A)   # A^-1 (eq. 2.9; I for SPH or a near-singular A)
         self.psi[i] = psi
         if ti.static(self.capture):
-            if psi.norm() * self.h >= self.capture_eps:
-                self.ps.flags[i] |= FLAG_BOUNDARY
-            else:
-                self.ps.flags[i] &= ~FLAG_BOUNDARY
+            self.crack.classify(i, psi)
 
     @ti.kernel
     def _geometry_kernel(self):
