@@ -41,11 +41,21 @@ So a step is kick-drift with the stress updated from the new velocities on the c
 they act in; no gradient weights are stored (grad W and the per-particle L_i, psi_i suffice).
 A snapshot taken between steps therefore holds the new x and v and the stress before the
 increment those velocities will give it (one stress increment, dt times the rate, behind).
-``walls`` (:mod:`taichi_sph.walls`: rigid walls' stress and contact) run between the passes; ``sort_every`` permutes the
-particles into cell order (everything handed out stays in the original order). ``ghosts``
-(fixed particles only, see :func:`wall_ghosts`): the last particles of the set are images of
-real ones across a wall; between the passes their stress, correction matrix and P are set from
-their source, after pass 2 their velocity, and no step updates them otherwise.
+``walls`` (:mod:`taichi_sph.walls`: rigid walls' stress and contact) run between the passes;
+``sort_every`` permutes the particles into cell order (everything handed out stays in the
+original order). ``ghosts`` (fixed particles only, see :func:`wall_ghosts` and
+:mod:`taichi_sph.mirror`): the last particles of the set are images of real ones across a
+wall; between the passes their stress, correction matrix and P are set from their source,
+after pass 2 their velocity, and no step updates them otherwise.
+
+Parts: what a step may include lives in parts that own their fields and ``ti.func`` s, each
+compiled into the same two sweeps only where it is on (``ti.static``): the excitation and the
+probes (:mod:`taichi_sph.probes`), the pair viscosities (:mod:`taichi_sph.viscosity`), the
+artificial stress (:mod:`taichi_sph.art_stress`), the crack capture (:mod:`taichi_sph.capture`),
+the mirror images (:mod:`taichi_sph.mirror`), rigid walls (:mod:`taichi_sph.walls`), free-field
+sides (:mod:`taichi_sph.free_field`) and the nonlocal softening
+(:mod:`taichi_sph.materials.softening`). The momentum form, the dispersion correction, the
+compliant base's dashpots, open grains and the energy account are still the solver's own.
 
 Particle mass, density and volume are read when the solver is built (as G, lambda and c_p are);
 where each is the same for every particle it is a compile-time constant of the sweeps
