@@ -1,4 +1,4 @@
-"""Smoke runs of benchmarks/derivative_consistency.py and benchmarks/stability_eigen.py.
+"""Smoke runs of benchmarks (derivative_consistency, stability_eigen, model_parity, ...).
 
 Each benchmark runs once, in its ``--quick`` configuration, as a subprocess writing into a
 temporary folder; the tests then check the CSVs it wrote against the numerics they claim.
@@ -205,3 +205,18 @@ def test_given_a_column_that_slipped_above_a_depth_then_the_slip_surface_is_foun
     off = np.array([[7.0, 9.0]])                     # not on the crest's vertical: ignored
     d = slip_depth(np.vstack([x0, off]), np.vstack([u, [[5.0, 0.0]]]), (5.0, 10.0), 0.5)
     assert d == pytest.approx(3.25)
+
+
+@pytest.mark.slow
+def test_given_the_model_parity_benchmark_at_dp_1m_then_case3_and_the_layers_are_the_scenes(tmp_path):
+    """benchmarks/model_parity.py, 0.5 s of each ground at dp 1 m: the scene's and the model
+    file's run files equal in every dataset (its exit status says so; the CSV too)."""
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "model_parity.py"), "--dp", "1",
+                        "--t-end", "0.5", "--cases", "case3,layers", "--threads", "2",
+                        "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT,
+                       timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    _, rows = read_csv(tmp_path / "model_parity.csv")
+    assert [row["case"] for row in rows] == ["case3", "layers"]
+    assert all(row["differ"] == "none" and row["steps_scene"] == row["steps_model"] != "0"
+               for row in rows)
