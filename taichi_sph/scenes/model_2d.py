@@ -305,7 +305,12 @@ def run_ground(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume
     res["video"] = render_video(model, opts, res, render)
     if res["stopped"] is not None:                 # no summary of half a run
         return res
-    t_last, snap = res["frames"][-1]
+    if res["frames"]:
+        t_last, snap = res["frames"][-1]
+    else:                                          # resumed at its last step: the file's
+        from ..io import read_run
+        last = read_run(res["path"], frames=slice(-1, None))
+        snap = {k: v[-1] for k, v in last.frames.items()}
     out = dict(model=model.name, source=model.source, particles="fixed",
                n_particles=int(res["n_particles"]), dp=cfg.dp, kh=cfg.kh, method=cfg.method,
                scheme=g2.scheme_of(cfg), base=g2.base_of(site), input=cfg.input,
