@@ -142,6 +142,7 @@ def test_given_a_collapse_model_then_run_writes_hdf5_xdmf_plot_and_summary(tmp_p
     assert sm["pe_drop_j_m"] > 0
 
 
+@pytest.mark.slow
 def test_given_a_signal_mid_collapse_then_it_stops_cleanly_and_resumes_bitwise(
         tmp_path, monkeypatch, ti64):
     """The collapse asked to stop at step 300 (dp 1 cm, 0.1 s): the file reads with n_steps,

@@ -233,6 +233,7 @@ def _stop_after(monkeypatch, n_calls, signum):
     monkeypatch.setattr(runner, "stop_requested", fake)
 
 
+@pytest.mark.slow
 def test_given_a_signal_mid_run_then_the_ground_stops_cleanly_and_resumes_bitwise(
         tmp_path, monkeypatch, ti64):
     """The 2D ground (a fixed-particle model's solver) asked to stop at step 500: the file
