@@ -220,6 +220,44 @@ def step_loop(solver, dt: float, n_steps: int, *, frame, frame_every: int, t_sta
                      checkpoint=checkpoint, checkpoint_every=checkpoint_every, on_stop=on_stop)
 
 
+def add_restart_args(p):
+    """``--checkpoint-every SECONDS`` and ``--resume RUN.h5`` (see :func:`restart_options`)."""
+    g = p.add_argument_group("restart")
+    g.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
+                   help="keep the full state in the run's HDF5 every SECONDS of wall time (it is "
+                        "always kept when SIGTERM or SIGINT stops a run)")
+    g.add_argument("--resume", default=None, metavar="RUN.h5",
+                   help="continue the run of RUN.h5 from its checkpoint (its configuration is "
+                        "the file's; backend and output flags still apply)")
+
+
+def restart_options(a):
+    """(checkpoint_every, resume path, the resumed run's stored attributes or None)."""
+    import math
+    every = a.checkpoint_every
+    if every is not None and not (every > 0 and math.isfinite(every)):
+        raise ConfigError(f"--checkpoint-every must be a positive number of seconds, got {every}")
+    if a.resume is None:
+        return every, None, None
+    from .io import read_run
+    attrs = read_run(a.resume, fields=[], frames=slice(0, 0)).attrs
+    if not isinstance(attrs.get("config"), dict) or "scene" not in attrs["config"]:
+        raise ConfigError(f"{a.resume}: the run file has no configuration to resume from")
+    return every, a.resume, attrs
+
+
+def resumed_config(attrs: dict, resume, scene: str, cls):
+    """The configuration ``cls`` a scene's run file (``attrs``, from :func:`restart_options`)
+    was started with; a run of another scene, or of a model file, is refused in one line."""
+    conf = attrs["config"]
+    stored = conf.get("scene")
+    if attrs.get("scene") != scene or "model" in conf or \
+            (isinstance(stored, dict) and "model" in stored):
+        raise ConfigError(f"{resume}: not a run of {scene} (a run of {attrs.get('scene')!r}; "
+                          f"resume a model file's run with taichi-sph run MODEL.toml --resume)")
+    return cls.from_dict(stored, source=f"{resume} (config)")
+
+
 def stopped_line(res, command: str) -> tuple[str, int]:
     """The line that says where a stopped run stopped, what it kept and how to resume it
     (``command``: the run's command line without --resume); its exit code 128 + signal."""

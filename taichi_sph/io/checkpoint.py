@@ -11,6 +11,7 @@ random is drawn in the solvers, so there is no random state to keep.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -103,3 +104,55 @@ def read(path) -> tuple[dict, dict, dict]:
             return arrays, json.loads(g.attrs["scalars"]), json.loads(g.attrs["meta"])
     except OSError as e:
         raise TaichiSPHError(f"{path}: cannot read the run file: {e}") from None
+
+
+def restore(objs: dict, state: tuple, n_particles: int, dt: float) -> tuple[dict, dict]:
+    """Put a checkpoint ``state`` = (arrays, scalars, meta) back into a freshly built run's
+    ``objs`` after checking it is of this configuration (its particle count and time step);
+    the scene's own loop arrays (keys ``loop.*``) are left out of the objects. Returns
+    (arrays, meta) for the scene's loop state."""
+    from ..errors import ConfigError
+    arrays, scalars, meta = state
+    if meta.get("n_particles") != n_particles or meta.get("dt") != dt:
+        raise ConfigError("the checkpoint is not of this configuration (particles "
+                          f"{meta.get('n_particles')} vs {n_particles}, dt {meta.get('dt')} vs {dt})")
+    scatter(objs, {k: v for k, v in arrays.items() if not k.startswith("loop.")}, scalars)
+    return arrays, meta
+
+
+def keep(writer, objs: dict, n_particles: int, dt: float, loop: dict, arrays: dict | None = None,
+         **meta):
+    """Write the full state of ``objs`` into ``writer``'s run file as its checkpoint, with the
+    scene's ``loop`` state (step, frames written, ...) and loop ``arrays`` (histories, kept
+    under ``loop.<name>``); :func:`restore` checks ``n_particles`` and ``dt`` against them."""
+    state, scalars = gather(objs)
+    for k, v in (arrays or {}).items():
+        state[f"loop.{k}"] = v
+    writer.write_checkpoint(state, scalars, dict(loop=loop, n_particles=n_particles, dt=dt, **meta))
+
+
+class Resumed:
+    """The run file a resumed run continues (``resume``) and the one it writes (``h5``): its
+    checkpoint ``state`` and its frames up to the checkpoint (``old``) are read first; where
+    both are the same file the old one is kept as NAME.h5.interrupted until the resumed run
+    ends (:meth:`done`). :meth:`carry` writes the old frames into the new file."""
+
+    def __init__(self, resume, h5):
+        from .hdf5 import read_run
+        self.state = read(resume)
+        self.old = read_run(resume, frames=slice(0, self.state[2]["loop"]["n_frames"]))
+        h5 = Path(h5)
+        self.interrupted = h5.with_name(h5.name + ".interrupted")
+        if Path(resume).resolve() == h5.resolve():
+            Path(resume).replace(self.interrupted)
+
+    def carry(self, writer, fields):
+        """The frames before the checkpoint, fields ``x``, ``v`` and ``fields``."""
+        for k in range(self.old.n_frames):
+            writer.write_frame(self.old.frames["t"][k],
+                               **{f: self.old.frames[f][k] for f in ["x", "v", *fields]})
+
+    def done(self, stopped):
+        """The resumed run has ended (not ``stopped`` by a signal): drop the interrupted file."""
+        if stopped is None and self.interrupted.exists():
+            self.interrupted.unlink()

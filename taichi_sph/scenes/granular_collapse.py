@@ -65,7 +65,6 @@ import numpy as np
 
 from .. import backend as _backend
 from ..config import GranularCollapseConfig, RunOptions
-from ..errors import ConfigError
 from ..runner import Progress, add_backend_args, check_finite, cli_main, contract_attrs
 from .common import check_particles
 
@@ -317,12 +316,7 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
     start = 0
     if resume is not None:
         from ..io import checkpoint as _ckpt
-        arrays, scalars, meta = resume
-        if meta.get("n_particles") != m["n"] or meta.get("dt") != dt:
-            raise ConfigError("the checkpoint is not of this configuration (particles "
-                              f"{meta.get('n_particles')} vs {m['n']}, dt {meta.get('dt')} vs {dt})")
-        _ckpt.scatter(objs, {k: v for k, v in arrays.items() if not k.startswith("loop.")},
-                      scalars)
+        arrays, meta = _ckpt.restore(objs, resume, m["n"], dt)
         for key in hist:
             hist[key] = list(arrays[f"loop.hist_{key}"])
         loop = meta["loop"]
@@ -333,12 +327,10 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
         if writer is None:
             return
         from ..io import checkpoint as _ckpt
-        arrays, scalars = _ckpt.gather(objs)
-        for key, v in hist.items():
-            arrays[f"loop.hist_{key}"] = np.asarray(v, float)
-        writer.write_checkpoint(arrays, scalars, dict(
-            loop=dict(k=k, n_frames=n_frames - int(extra), rest_since=rest["since"],
-                      t_rest=rest["t"]), n_particles=m["n"], dt=dt))
+        _ckpt.keep(writer, objs, m["n"], dt,
+                   dict(k=k, n_frames=n_frames - int(extra), rest_since=rest["since"],
+                        t_rest=rest["t"]),
+                   {f"hist_{key}": np.asarray(v, float) for key, v in hist.items()})
 
     def after_step(k):
         """The energies every energy_dt and at the end; at rest (KE below rest_ratio of the
@@ -403,22 +395,15 @@ def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None 
                            compile_time_s=0.0, config_json=config_json)
     path = out / f"{name}.h5"
     from ..runner import signal_name, stop_on_signals
-    state = old = None
-    interrupted = path.with_name(path.name + ".interrupted")
-    if resume is not None:
-        from ..io import checkpoint as _ckpt
-        from ..io import read_run
-        state = _ckpt.read(resume)
-        old = read_run(resume, frames=slice(0, state[2]["loop"]["n_frames"]))
-        if Path(resume).resolve() == path.resolve():
-            Path(resume).replace(interrupted)
+    from ..io.checkpoint import Resumed
+    resumed = Resumed(resume, path) if resume is not None else None
     with stop_on_signals(), RunWriter(path, SCENE, attrs, n, 2, frame_fields=FIELDS,
                                       static={"fixed": fixed.astype(np.int8)}) as w:
-        if old is not None:                  # the frames before the checkpoint
-            for k in range(old.n_frames):
-                w.write_frame(old.frames["t"][k], **{f: old.frames[f][k] for f in ["x", "v", *FIELDS]})
+        if resumed is not None:              # the frames before the checkpoint
+            resumed.carry(w, FIELDS)
         res = simulate(cfg, opts, writer=w, progress=opts.progress, geometry=geometry,
-                       checkpoint_every=checkpoint_every, resume=state)
+                       checkpoint_every=checkpoint_every,
+                       resume=None if resumed is None else resumed.state)
         h = res["hist"]
         w.write_probe("front", h["t"], np.stack([h["front"], 0 * h["front"]], 1))
         me = res["measures"]
@@ -433,8 +418,8 @@ def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None 
                     stopped="" if res["stopped"] is None else
                     f"{signal_name(res['stopped']['signal'])} at t = {res['stopped']['t']:.4g} s",
                     resumed_from="" if resume is None else str(resume))
-    if old is not None and interrupted.exists() and res["stopped"] is None:
-        interrupted.unlink()
+    if resumed is not None:
+        resumed.done(res["stopped"])
     res["path"] = path
     res["png"] = plot_deposit(res, cfg, out / f"{name}.png") \
         if cfg.png and res["stopped"] is None else None
@@ -538,18 +523,14 @@ def parser():
 
 def _main(argv=None):
     from ..runner import config_from_args
-    from .slope_collapse import add_restart_args, restart_options
+    from ..runner import add_restart_args, restart_options, resumed_config
     p = parser()
     add_restart_args(p)
     cfg, opts, a = config_from_args(p, argv, GranularCollapseConfig,
                                     ignore=("checkpoint_every", "resume"))
     every, resume, attrs = restart_options(a)
     if attrs is not None:
-        if attrs.get("scene") != SCENE or "model" in attrs["config"]:
-            raise ConfigError(f"{resume}: not a run of {SCENE} (resume a model file's run with "
-                              f"taichi-sph run MODEL.toml --resume)")
-        cfg = GranularCollapseConfig.from_dict(attrs["config"]["scene"],
-                                               source=f"{resume} (config)")
+        cfg = resumed_config(attrs, resume, SCENE, GranularCollapseConfig)
     res = run(cfg, opts, checkpoint_every=every, resume=resume)
     if res["stopped"] is not None:
         import sys

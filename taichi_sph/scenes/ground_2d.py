@@ -345,20 +345,14 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     start = 0
     if resume is not None:
         from ..io import checkpoint as _ckpt
-        arrays, scalars, meta = resume
-        if meta.get("n_particles") != m["n"] or meta.get("dt") != dt:
-            raise ConfigError("the checkpoint is not of this configuration (particles "
-                              f"{meta.get('n_particles')} vs {m['n']}, dt {meta.get('dt')} vs {dt})")
-        _ckpt.scatter(objs, arrays, scalars)
+        _, meta = _ckpt.restore(objs, resume, m["n"], dt)
         start, written[0] = int(meta["loop"]["k"]), int(meta["loop"]["n_frames"])
 
     def save_checkpoint(k, extra):
         if writer is None:
             return
         from ..io import checkpoint as _ckpt
-        arrays, scalars = _ckpt.gather(objs)
-        writer.write_checkpoint(arrays, scalars, dict(
-            loop=dict(k=k, n_frames=written[0] - int(extra)), n_particles=m["n"], dt=dt))
+        _ckpt.keep(writer, objs, m["n"], dt, dict(k=k, n_frames=written[0] - int(extra)))
 
     hint = divergence_hint(cfg)
 
@@ -466,23 +460,15 @@ def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, moti
     if cfg.material == "mohr-coulomb":
         fields["plastic_strain"] = ((), np.float64)
     from ..runner import signal_name, stop_on_signals
+    from ..io.checkpoint import Resumed
     h5 = out / f"{name}.h5"
-    state = old = None
-    interrupted = h5.with_name(h5.name + ".interrupted")
-    if resume is not None:
-        from ..io import checkpoint as _ckpt
-        from ..io import read_run
-        state = _ckpt.read(resume)
-        old = read_run(resume, frames=slice(0, state[2]["loop"]["n_frames"]))
-        if Path(resume).resolve() == h5.resolve():
-            Path(resume).replace(interrupted)
+    resumed = Resumed(resume, h5) if resume is not None else None
     with stop_on_signals(), RunWriter(h5, SCENE, attrs, n, 2, frame_fields=fields) as w:
-        if old is not None:                  # the frames before the checkpoint
-            for k in range(old.n_frames):
-                w.write_frame(old.frames["t"][k], **{f: old.frames[f][k] for f in ["x", "v", *fields]})
+        if resumed is not None:              # the frames before the checkpoint
+            resumed.carry(w, fields)
         res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion, site=site,
                        probes=probes, origin=origin, checkpoint_every=checkpoint_every,
-                       resume=state)
+                       resume=None if resumed is None else resumed.state)
         for pname, p in res["probes"].items():
             w.write_probe(pname, p["t"], p["v"], a=p["a"], x=p["x"])
         st = res["stopped"]
@@ -499,8 +485,8 @@ def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, moti
             w.set_attrs(eta_exact=res["eta_exact"])
         if res["balance"] is not None:
             w.set_attrs(**{f"balance_{k}": v for k, v in res["balance"].items()})
-    if old is not None and interrupted.exists() and res["stopped"] is None:
-        interrupted.unlink()
+    if resumed is not None:
+        resumed.done(res["stopped"])
     res["path"] = h5
     res["png"] = plot(res, cfg, out, name) if res["stopped"] is None and res["frames"] else None
     return res
@@ -586,16 +572,13 @@ def parser():
 
 def _main(argv=None):
     from ..runner import config_from_args
-    from .slope_collapse import add_restart_args, restart_options
+    from ..runner import add_restart_args, restart_options, resumed_config
     p = parser()
     add_restart_args(p)
     cfg, opts, a = config_from_args(p, argv, Ground2DConfig, ignore=("checkpoint_every", "resume"))
     every, resume, attrs = restart_options(a)
     if attrs is not None:
-        if attrs.get("scene") != SCENE or "model" in attrs["config"]:
-            raise ConfigError(f"{resume}: not a run of {SCENE} (resume a model file's run with "
-                              f"taichi-sph run MODEL.toml --resume)")
-        cfg = Ground2DConfig.from_dict(attrs["config"]["scene"], source=f"{resume} (config)")
+        cfg = resumed_config(attrs, resume, SCENE, Ground2DConfig)
     res = run(cfg, opts, checkpoint_every=every, resume=resume)
     if res["stopped"] is not None:
         import sys

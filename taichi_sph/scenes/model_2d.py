@@ -483,7 +483,7 @@ def parser(prog="taichi-sph run MODEL.toml", restart=False):
     p = argparse.ArgumentParser(prog=prog, description="Run a 2D earth structure from a model file")
     p.add_argument("model", help="model file (TOML), see the README's Model files section")
     if restart:
-        from .slope_collapse import add_restart_args
+        from ..runner import add_restart_args
         add_restart_args(p)
     p.add_argument("--dp", type=float, default=None, help="particle spacing [m] (default: the file's)")
     p.add_argument("--no-render", action="store_true", help="no video or snapshots")
@@ -498,7 +498,7 @@ def parser(prog="taichi-sph run MODEL.toml", restart=False):
 def _main(argv=None):
     import sys
     from ..runner import stopped_line
-    from .slope_collapse import restart_options
+    from ..runner import restart_options
     a = parser(restart=True).parse_args(argv)
     every, resume, attrs = restart_options(a)
     if attrs is not None:

@@ -29,9 +29,9 @@ import numpy as np
 
 from .. import backend as _backend
 from ..config import RunOptions, SlopeConfig
-from ..errors import ConfigError, NeighbourError
-from ..runner import (Progress, add_backend_args, check_finite, cli_main, contract_attrs,
-                      signal_name, stopped_line)
+from ..errors import NeighbourError
+from ..runner import (Progress, add_backend_args, add_restart_args, check_finite, cli_main,
+                      contract_attrs, restart_options, resumed_config, signal_name, stopped_line)
 from .common import load_motion, step_plan
 
 SCENE = "slope_collapse"
@@ -223,12 +223,7 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
         s.begin_stage(-n_settle * dt, cfg.settle_damping, recording=False)
     else:
         from ..io import checkpoint
-        arrays, scalars, meta = resume
-        if meta.get("n_particles") != m["n"] or meta.get("dt") != dt:
-            raise ConfigError("the checkpoint is not of this configuration (particles "
-                              f"{meta.get('n_particles')} vs {m['n']}, dt {meta.get('dt')} vs {dt})")
-        checkpoint.scatter(objs, {k: v for k, v in arrays.items() if not k.startswith("loop.")},
-                           scalars)
+        arrays, meta = checkpoint.restore(objs, resume, m["n"], dt)
         loop.update(meta["loop"])
         hist["t"] = list(arrays["loop.hist_t"])
         hist["crest_disp"] = list(arrays["loop.hist_d"])
@@ -294,15 +289,13 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
         if writer is None:
             return
         from ..io import checkpoint
-        arrays, scalars = checkpoint.gather(objs)
-        arrays["loop.hist_t"] = np.asarray(hist["t"], float)
-        arrays["loop.hist_d"] = np.asarray(hist["crest_disp"], float).reshape(-1, 2)
         # a frame written where a signal stopped the run is off the frame grid: a resumed run
         # carries the frames before it only (and so ends with the uninterrupted run's frames)
-        meta = dict(loop=dict(g=loop["g"], n_frames=n_frames - int(stop_frame)),
-                    n_particles=m["n"], dt=dt,
-                    t=(loop["g"] - n_first) * dt if loop["g"] > n_first else s.t)
-        writer.write_checkpoint(arrays, scalars, meta)
+        checkpoint.keep(writer, objs, m["n"], dt,
+                        dict(g=loop["g"], n_frames=n_frames - int(stop_frame)),
+                        dict(hist_t=np.asarray(hist["t"], float),
+                             hist_d=np.asarray(hist["crest_disp"], float).reshape(-1, 2)),
+                        t=(loop["g"] - n_first) * dt if loop["g"] > n_first else s.t)
 
     from ..runner import run_steps
     prog = Progress(cfg.t_settle + m["shake"], m["n"], enabled=progress, desc=desc)
@@ -394,23 +387,15 @@ def run(cfg: SlopeConfig, opts: RunOptions, *, structure=None, name=SCENE, title
         fields["softening"] = ((), np.float64)      # eps_hat, the nonlocal softening variable
     vname = f"{name}_resumed" if resume is not None else name
     video = out.parent / f"{vname}.mp4" if out.name == name else out / f"{vname}.mp4"
-    state = old = None
     h5 = out / f"{name}.h5"
-    if resume is not None:
-        from ..io import read_run
-        state = _ckpt.read(resume)
-        old = read_run(resume, frames=slice(0, state[2]["loop"]["n_frames"]))
-        interrupted = h5.with_name(h5.name + ".interrupted")
-        if Path(resume).resolve() == h5.resolve():
-            Path(resume).replace(interrupted)
+    resumed = _ckpt.Resumed(resume, h5) if resume is not None else None
     snaps = {4.0: out / f"{name}_t4s.png", 8.0: out / f"{name}_t8s.png"}
     taken = set()
     t_wall0 = time.perf_counter()
     with stop_on_signals(), RunWriter(h5, name, attrs, n, 2, frame_fields=fields,
                                       static=static) as w:
-        if old is not None:                  # the frames before the checkpoint
-            for k in range(old.n_frames):
-                w.write_frame(old.frames["t"][k], **{f: old.frames[f][k] for f in ["x", "v", *fields]})
+        if resumed is not None:              # the frames before the checkpoint
+            resumed.carry(w, fields)
         renderer = mp4 = None
         if cfg.render:
             renderer = make_renderer(cfg.renderer, bounds, (1280, 720), field=cfg.field,
@@ -437,7 +422,8 @@ def run(cfg: SlopeConfig, opts: RunOptions, *, structure=None, name=SCENE, title
         try:
             res = simulate(cfg, opts, writer=w, on_frame=on_frame, progress=opts.progress,
                            motion=motion, structure=structure, desc=name,
-                           checkpoint_every=checkpoint_every, resume=state)
+                           checkpoint_every=checkpoint_every,
+                           resume=None if resumed is None else resumed.state)
         finally:
             if mp4 is not None:
                 mp4.close()
@@ -450,9 +436,8 @@ def run(cfg: SlopeConfig, opts: RunOptions, *, structure=None, name=SCENE, title
                     stopped="" if res["stopped"] is None else
                     f"{signal_name(res['stopped']['signal'])} at t = {res['stopped']['t']:.4g} s",
                     resumed_from="" if resume is None else str(resume))
-    if old is not None and h5.with_name(h5.name + ".interrupted").exists() \
-            and res["stopped"] is None:
-        h5.with_name(h5.name + ".interrupted").unlink()
+    if resumed is not None:
+        resumed.done(res["stopped"])
     res["path"] = out / f"{name}.h5"
     res["video"] = video if cfg.render else None
     res["snapshots"] = [p for t, p in snaps.items() if t in taken]
@@ -611,31 +596,6 @@ def parser():
 FLAGS = {"capture_absolute": ("capture_relative", lambda v: not v)}
 
 
-def add_restart_args(p):
-    g = p.add_argument_group("restart")
-    g.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
-                   help="keep the full state in the run's HDF5 every SECONDS of wall time (it is "
-                        "always kept when SIGTERM or SIGINT stops a run)")
-    g.add_argument("--resume", default=None, metavar="RUN.h5",
-                   help="continue the run of RUN.h5 from its checkpoint (its configuration is "
-                        "the file's; backend and output flags still apply)")
-
-
-def restart_options(a):
-    """(checkpoint_every, resume path, the resumed run's stored config or None)."""
-    import math as _m
-    every = a.checkpoint_every
-    if every is not None and not (every > 0 and _m.isfinite(every)):
-        raise ConfigError(f"--checkpoint-every must be a positive number of seconds, got {every}")
-    if a.resume is None:
-        return every, None, None
-    from ..io import read_run
-    attrs = read_run(a.resume, fields=[], frames=slice(0, 0)).attrs
-    if not isinstance(attrs.get("config"), dict) or "scene" not in attrs["config"]:
-        raise ConfigError(f"{a.resume}: the run file has no configuration to resume from")
-    return every, a.resume, attrs
-
-
 def _main(argv=None):
     from ..runner import config_from_args
     p = parser()
@@ -644,9 +604,7 @@ def _main(argv=None):
                                     ignore=("checkpoint_every", "resume"))
     every, resume, attrs = restart_options(a)
     if attrs is not None:
-        if attrs.get("scene") != SCENE:
-            raise ConfigError(f"{resume}: a run of {attrs.get('scene')!r}, not of {SCENE}")
-        cfg = SlopeConfig.from_dict(attrs["config"]["scene"], source=f"{resume} (config)")
+        cfg = resumed_config(attrs, resume, SCENE, SlopeConfig)
     res = run(cfg, opts, checkpoint_every=every, resume=resume)
     if res["stopped"] is not None:
         line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
