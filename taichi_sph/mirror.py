@@ -54,7 +54,7 @@ class MirrorImages:
             r = self.refl[g]
             self.s.L[i] = r.outer_product(r) * self.s.L[s]
             if ti.static(self.s.disp_beta > 0.0):
-                self.s.Gu[i] = self.vsign[g].outer_product(r) * self.s.Gu[s]
+                self.s.disp.Gu[i] = self.vsign[g].outer_product(r) * self.s.disp.Gu[s]
             if ti.static(self.s.hyper_alpha > 0.0):
-                self.s.Gv[i] = self.vsign[g].outer_product(r) * self.s.Gv[s]
+                self.s.disp.Gv[i] = self.vsign[g].outer_product(r) * self.s.disp.Gv[s]
             self.s.finish_stress(i)

@@ -21,7 +21,7 @@ import numpy as np
 import taichi as ti
 
 from . import kernels
-from .errors import NeighbourError
+from .errors import ConfigError, NeighbourError
 
 ERR_NONE, ERR_OUTSIDE, ERR_OVERFLOW, ERR_NAN, ERR_CANDIDATES = 0, 1, 2, 3, 4
 
@@ -246,3 +246,76 @@ class NeighbourGrid:
         cnt = self.count.to_numpy()
         nb = self.nbr.to_numpy()
         return [np.sort(nb[i, :cnt[i]]) for i in range(self.n)]
+
+
+@ti.data_oriented
+class VerletLists:
+    """Verlet candidates of a moving (Lagrangian) body over a :class:`NeighbourGrid`: at a
+    binning of the grid every particle lists the particles within 2h + skin (:meth:`list_func`,
+    called inside the caller's own sweep). While no particle has moved skin/2 since that binning
+    a pair within 2h now was within 2h + skin then, so the neighbours within 2h are found
+    exactly from the candidates at every step, and the grid is binned again only when
+    :meth:`rebin` says so (skin = 0: at every step). ``skin`` is a fraction of the support 2h;
+    ``active=False`` (a body that does not move) keeps one-slot lists and never bins.
+
+    The largest squared displacement since the binning is gathered by :meth:`moved` in the
+    caller's position update and handed to :meth:`after_step`."""
+
+    def __init__(self, grid: NeighbourGrid, n: int, dp: float, skin: float = 0.0,
+                 active: bool = True):
+        self.grid = grid
+        self.skin = float(skin) * grid.support if active else 0.0
+        if self.skin < 0.0:
+            raise ConfigError(f"skin must be >= 0 (a fraction of the support 2h), got {skin!r}")
+        rc = grid.support + self.skin
+        self.rc2 = rc * rc
+        self.rings = max(1, int(math.ceil(rc / grid.cell_size - 1e-9)))
+        # the same headroom as the lattice-sized neighbour lists, over the larger radius
+        self.max_cand = max(grid.max_neighbours, lattice_capacity(rc / dp, grid.dim, 2.0)) \
+            if active else 1
+        self.cand = ti.field(ti.i32, shape=(n if active else 1, self.max_cand))
+        self.ncand = ti.field(ti.i32, shape=n)
+        self.x_bin = ti.Vector.field(grid.dim, float, shape=n)
+        self.disp2 = ti.field(float, shape=())
+        self.need_bin = True
+        self.n_bins = 0
+
+    @ti.func
+    def list_func(self, x: ti.template(), i):
+        """List the particles within 2h + skin of i from the grid's binning (its candidates);
+        more than ``max_cand`` flags ERR_CANDIDATES in the grid's error record."""
+        R = ti.static(self.rings)
+        xi = x[i]
+        self.x_bin[i] = xi
+        c = 0
+        if self.grid.cell_of[i] >= 0:
+            base = self.grid.cell_coord(xi)
+            for off in ti.grouped(ti.ndrange(*([(-R, R + 1)] * self.grid.dim))):
+                s0, s1 = self.grid.cell_span(base + off)
+                for q in range(s0, s1):
+                    j = self.grid.sorted_idx[q]
+                    if (xi - x[j]).norm_sqr() < self.rc2:
+                        self.cand[i, ti.min(c, self.max_cand - 1)] = j
+                        c += 1
+        self.ncand[i] = ti.min(c, self.max_cand)
+        if c > self.max_cand:
+            ti.atomic_max(self.grid.err[2], c)
+            if ti.atomic_max(self.grid.err[0], ERR_CANDIDATES) < ERR_CANDIDATES:
+                self.grid.err[1] = i
+
+    @ti.func
+    def moved(self, i, xn):
+        """Particle i is now at ``xn``: keep the largest squared move since the binning."""
+        ti.atomic_max(self.disp2[None], (xn - self.x_bin[i]).norm_sqr())
+
+    def rebin(self) -> bool:
+        """Whether the coming rebuild must bin the grid and list the candidates again."""
+        return self.need_bin or self.skin == 0.0
+
+    def binned(self):
+        self.n_bins += 1
+
+    def after_step(self, d2: float):
+        """``d2``: the largest squared move since the binning (from :meth:`moved`)."""
+        # a pair within 2h now was within 2h + skin at the binning if nobody moved skin/2
+        self.need_bin = d2 >= (0.45 * self.skin) ** 2

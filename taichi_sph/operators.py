@@ -59,14 +59,25 @@ class Operators:
         return L
 
     @ti.func
+    def geometry_pair(self, A, p, g, rij):
+        """Neighbour j's share of A_i = sum_j V_j grad_i W_ij (x) (x_j - x_i) (eq. 2.8, the
+        transpose of the module docstring's A^{ba}) and of psi_i = -sum_j V_j grad_i W_ij
+        (eq. 3.7), with g = V_j grad_i W_ij and rij = x_i - x_j: returns (A, p) with it added.
+        The one place these sums are written: this class's correction and psi, and the 2D
+        solver's sweeps, which accumulate them beside their other sums."""
+        return A - g.outer_product(rij), p - g
+
+    @ti.func
     def correction(self, i):
         """L_i = A_i^{-1} (eq. 2.9) for CSPM, identity for SPH."""
         L = ti.Matrix.identity(float, self.dim)
         if ti.static(self.method == "cspm"):
             A = ti.Matrix.zero(float, self.dim, self.dim)
+            p = ti.Vector.zero(float, self.dim)
             for k in range(self.grid.count[i]):
                 j = self.grid.nbr[i, k]
-                A += self.ps.vol[j] * self.grid.dw[i, k].outer_product(self.ps.x[j] - self.ps.x[i])
+                A, p = self.geometry_pair(A, p, self.ps.vol[j] * self.grid.dw[i, k],
+                                          self.ps.x[i] - self.ps.x[j])
             L = self.invert(A)
         return L
 
@@ -119,10 +130,12 @@ class Operators:
     @ti.func
     def psi(self, i):
         """psi_i = -sum_j V_j grad_i W_ij (eq. 3.7), uncorrected."""
+        A = ti.Matrix.zero(float, self.dim, self.dim)
         p = ti.Vector.zero(float, self.dim)
         for k in range(self.grid.count[i]):
             j = self.grid.nbr[i, k]
-            p -= self.ps.vol[j] * self.grid.dw[i, k]
+            A, p = self.geometry_pair(A, p, self.ps.vol[j] * self.grid.dw[i, k],
+                                      self.ps.x[i] - self.ps.x[j])
         return p
 
     @ti.func

@@ -53,9 +53,12 @@ compiled into the same two sweeps only where it is on (``ti.static``): the excit
 probes (:mod:`taichi_sph.probes`), the pair viscosities (:mod:`taichi_sph.viscosity`), the
 artificial stress (:mod:`taichi_sph.art_stress`), the crack capture (:mod:`taichi_sph.capture`),
 the mirror images (:mod:`taichi_sph.mirror`), rigid walls (:mod:`taichi_sph.walls`), free-field
-sides (:mod:`taichi_sph.free_field`) and the nonlocal softening
-(:mod:`taichi_sph.materials.softening`). The momentum form, the dispersion correction, the
-compliant base's dashpots, open grains and the energy account are still the solver's own.
+sides (:mod:`taichi_sph.free_field`), the dispersion correction (:mod:`taichi_sph.dispersion`),
+the nonlocal softening (:mod:`taichi_sph.materials.softening`) and, in the neighbour module, the
+Verlet candidates (:class:`taichi_sph.neighbours.VerletLists`); A_i and psi_i are summed
+through :meth:`taichi_sph.operators.Operators.geometry_pair`; open grains, with their
+cohesionless material, in :mod:`taichi_sph.materials.open_grains`. The momentum form, the
+compliant base's dashpots and the energy account are still the solver's own.
 
 Particle mass, density and volume are read when the solver is built (as G, lambda and c_p are);
 where each is the same for every particle it is a compile-time constant of the sweeps
@@ -77,7 +80,8 @@ import numpy as np
 import taichi as ti
 
 from . import kernels
-from .neighbours import ERR_CANDIDATES, lattice_capacity
+from .dispersion import DispersionCorrection
+from .neighbours import VerletLists
 from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD, FLAG_ROLLER_X,
                         FLAG_ROLLER_Y, FLAG_STRESS_FREE)
 
@@ -178,27 +182,15 @@ class Solid2D:
         self.has_uniform = self.uniform is not None
         self.u_mass, self.u_rho, self.u_vol = self.uniform or (0.0, 0.0, 0.0)
         self.plastic = bool(getattr(material, "has_plasticity", False))
-        # open_packing (cohesionless plastic materials, compile-time): a particle the return
-        # mapped to the stress-free apex while expanding past its elastic unloading is "open"
-        # (its grains out of contact) by that excess volumetric strain; it stays stress-free,
-        # whatever it is strained, until compaction has taken the excess back (see
-        # _material_update)
+        # open_packing (cohesionless plastic materials, compile-time): the open-grain part
+        # (taichi_sph.materials.open_grains), built with the fields below
         self.open_packing = bool(open_packing)
-        if self.open_packing:
-            from .errors import ConfigError
-            if not self.plastic or float(getattr(material, "c", 1.0)) != 0.0 or \
-                    float(getattr(material, "c_residual", 0.0) or 0.0) != 0.0:
-                raise ConfigError("open_packing needs a cohesionless plastic material (c = 0): "
-                                  f"got {material!r}")
         # softening (a NonlocalSoftening, compile-time): the strength from the over-nonlocal
         # equivalent plastic strain instead of the material's own law (see materials/softening)
         self.soft = softening
         self.has_soft = softening is not None
         # a MaterialSet (compile-time): the strength looked up by each particle's material id
         self.multi = hasattr(material, "update_m")
-        if self.multi and self.open_packing:
-            from .errors import ConfigError
-            raise ConfigError("open_packing needs one cohesionless material, not a material set")
         if self.soft is not None:
             from .errors import ConfigError
             if not self.plastic or not (hasattr(material, "update_soft") or self.multi):
@@ -223,8 +215,10 @@ class Solid2D:
         self.acc = ti.Vector.field(2, float, shape=n)
         self.x0 = ti.Vector.field(2, float, shape=n)
         self.eps_p = ti.field(float, shape=n)          # accumulated plastic strain (equivalent)
-        # open_packing: the volumetric strain by which a particle is open (0: in contact)
-        self.e_open = ti.field(float, shape=n if self.open_packing else 1)
+        self.grains = None
+        if self.open_packing:
+            from .materials.open_grains import OpenGrains
+            self.grains = OpenGrains(self, material)
         self.yielded = ti.field(ti.i32, shape=n)
         # the nonlocal softening variable eps_hat (its last value, for output)
         self.eps_hat = ti.field(float, shape=n if softening is not None else 1)
@@ -270,22 +264,7 @@ class Solid2D:
         # within 2h + skin listed only when some particle has moved skin/2 since the last
         # binning; every step the neighbours within 2h, their kernels and the CSPM matrices are
         # recomputed exactly from the candidates (the same lists a search of the grid would give)
-        self.skin = float(skin) * grid.support if lagrangian else 0.0
-        if self.skin < 0.0:
-            from .errors import ConfigError
-            raise ConfigError(f"skin must be >= 0 (a fraction of the support 2h), got {skin!r}")
-        rc = grid.support + self.skin
-        self.rc2 = rc * rc
-        self.rings = max(1, int(math.ceil(rc / grid.cell_size - 1e-9)))
-        # the same headroom as the lattice-sized neighbour lists, over the larger radius
-        self.max_cand = max(grid.max_neighbours, lattice_capacity(rc / self.dp, 2, 2.0)) \
-            if lagrangian else 1
-        self.cand = ti.field(ti.i32, shape=(n if lagrangian else 1, self.max_cand))
-        self.ncand = ti.field(ti.i32, shape=n)
-        self.x_bin = ti.Vector.field(2, float, shape=n)
-        self.disp2 = ti.field(float, shape=())
-        self._need_bin = True
-        self.n_bins = 0
+        self.verlet = VerletLists(grid, n, self.dp, skin, active=lagrangian)
         ne = n if self.energy_on else 1
         self.e_vprev = ti.Vector.field(2, float, shape=ne)   # v at the start of the step
         self.e_aint = ti.Vector.field(2, float, shape=ne)    # stress + constant forces / m
@@ -312,62 +291,16 @@ class Solid2D:
         self.g_ssign, self.g_refl = self.mirror.ssign, self.mirror.refl
 
     def _setup_dispersion(self, beta, hyper, gate=True):
-        """The compact-stencil dispersion correction (fixed particles only; 0 = off, nothing
-        compiled): a_i += beta G_i / rho_i (C(u)_i - (div grad u)_i), with u the displacement,
-        C the compact (nearest-neighbour, 5-point on a lattice) Laplacian and div grad u the
-        same CSPM divergence-of-gradient the stress goes through. Both are consistent
-        approximations of the Laplacian, so the term is O(dp^2) for smooth fields; ``beta``
-        (see :func:`dispersion_beta`) cancels the leading (k dp)^2 dispersion of the
-        collocated first-derivative pair along the lattice axes, and the term gives the
-        odd-even (zero-energy) pattern the stiffness the wide stencil does not. A particle
-        without a nearest neighbour on one side (the free surface) counts the opposite one twice
-        (zero normal derivative, the traction-free condition of a laterally uniform layer).
-
-        With a plastic material the term is off on particles that have yielded (``gate``, the
-        default; compile-time; the Case 3 scene keeps it on above kh 2.6, where the plain form
-        in the yielded zone grows): it is an elastic-wave correction, and on the total displacement of a yielding zone its
-        elastic O(dp^2) stiffness resists localisation (measured on the Case 3 ground: the
-        bottom-corner concentration and the bands smoothed away, eta against the FEM stuck at
-        1e-2 from dp 0.5 m on).
-
-        ``hyper`` (alpha_h, needs beta > 0): the same operator pair on the velocity as a
-        viscosity, a_i += alpha_h h c_p,i (C(v)_i - (div grad v)_i): O(dp^2 k^4), so it leaves
-        the resolved waves alone and damps the grid-scale modes the difference form lets grow
-        at truncated rows."""
+        """The compact-stencil dispersion correction and its grid-scale viscosity (fixed
+        particles only; 0 = off, nothing compiled): the part
+        :class:`~taichi_sph.dispersion.DispersionCorrection` (the law and its checks there)."""
         self.disp_beta = float(beta)
         self.hyper_alpha = float(hyper)
-        # compile-time: the stiffness term only on particles that have never yielded (plastic
-        # materials); the grid-scale viscosity acts everywhere
-        self.disp_gate = bool(gate)
-        if self.hyper_alpha < 0.0 or (self.hyper_alpha > 0.0 and self.disp_beta <= 0.0):
-            from .errors import ConfigError
-            raise ConfigError(f"hyper_alpha={hyper!r} must be >= 0, and > 0 only with the "
-                              f"dispersion correction on")
-        if self.disp_beta < 0.0:
-            from .errors import ConfigError
-            raise ConfigError(f"dispersion_beta must be >= 0, got {beta!r}")
         on = self.disp_beta > 0.0
-        if on and self.lagrangian:
-            from .errors import ConfigError
-            raise ConfigError("the dispersion correction is for fixed-particle (Case 3) solids "
-                              "only: it works on the displacement of a fixed lattice")
-        if on and self.momentum != "difference":
-            from .errors import ConfigError
-            raise ConfigError("the dispersion correction needs momentum='difference' (it "
-                              "corrects that operator)")
-        n = self.n if on else 1
-        slots = self.grid.max_neighbours + 1
         # displacement: fixed-particle solids integrate it (their x stays put); a Lagrangian
         # one reads it as x - x0
         self.u = ti.Vector.field(2, float, shape=self.n if (on or not self.lagrangian) else 1)
-        self.Gu = ti.Matrix.field(2, 2, float, shape=n)      # its CSPM gradient, integrated
-        self.Gv = ti.Matrix.field(2, 2, float, shape=n if self.hyper_alpha > 0.0 else 1)
-        self.cw = ti.field(float, shape=(n, slots if on else 1))
-        if on:
-            self.cw.from_numpy(compact_weights(self.ps.x.to_numpy().astype(float),
-                                               self.grid.nbr.to_numpy(),
-                                               self.grid.count.to_numpy(), self.dp,
-                                               self.n_own).astype(self.ps.rho.to_numpy().dtype))
+        self.disp = DispersionCorrection(self, beta, hyper, gate)
 
     def set_velocity(self, v: np.ndarray):
         """Velocities of the real particles (N_real, 2); the images follow."""
@@ -518,7 +451,7 @@ class Solid2D:
         """Rebuild the neighbour lists at the current positions (and L, psi, the capture)."""
         self.grid.build(self.ps.x)
         self._geometry()
-        self._need_bin = True
+        self.verlet.need_bin = True
 
     # ------------------------------------------------------------------ physics
     @ti.func
@@ -593,9 +526,8 @@ class Solid2D:
             p = ti.Vector.zero(float, 2)
             for k in range(self.grid.count[i]):
                 j = self.grid.nbr[i, k]
-                g = self.vol_of(j) * self.grid.dw[i, k]
-                A += g.outer_product(self.ps.x[j] - self.ps.x[i])
-                p -= g
+                A, p = self.ops.geometry_pair(A, p, self.vol_of(j) * self.grid.dw[i, k],
+                                              self.ps.x[i] - self.ps.x[j])
             self.set_geometry(i, A, p)
 
     def _geometry(self):
@@ -616,21 +548,6 @@ class Solid2D:
         the current positions before anything reads them."""
         if not self.pair_lists:
             self.grid.build(self.ps.x)
-
-    @ti.func
-    def surface_grad(self, g, i):
-        """A gradient (of u or v) as the momentum equation sees it at particle i: zero where
-        the stress is assigned zero (the free surface), as sigma is."""
-        out = g
-        if self.is_free(i):
-            out = ti.Matrix.zero(float, 2, 2)
-        return out
-
-    @ti.func
-    def compact_minus_wide(self, i, k, j, ldw, dval, dgrad):
-        """Pair k (particle j) of C(f)_i - (div grad f)_i, the dispersion correction's operator
-        pair, from f_j - f_i, (grad f)_j - (grad f)_i and L_i grad_i W_ij."""
-        return self.cw[i, k] * dval - self.vol_of(j) * (dgrad @ ldw)
 
     @ti.func
     def mass_of(self, j):
@@ -750,35 +667,13 @@ class Solid2D:
         if ti.static(rebin):
             self.grid.bin_func(self.ps.x, self.n)
             for i in range(self.n):
-                self._candidates(i)
+                self.verlet.list_func(self.ps.x, i)
                 if i < self.n_own:
                     self._sweep(i, dt, rebuild, advance)
         else:
             for i in range(self.n_own):
                 self._sweep(i, dt, rebuild, advance)
         return self.grid.err[0]
-
-    @ti.func
-    def _candidates(self, i):
-        """List the particles within 2h + skin of i from the binning (Verlet candidates)."""
-        R = ti.static(self.rings)
-        xi = self.ps.x[i]
-        self.x_bin[i] = xi
-        c = 0
-        if self.grid.cell_of[i] >= 0:
-            base = self.grid.cell_coord(xi)
-            for off in ti.grouped(ti.ndrange((-R, R + 1), (-R, R + 1))):
-                s0, s1 = self.grid.cell_span(base + off)
-                for q in range(s0, s1):
-                    j = self.grid.sorted_idx[q]
-                    if (xi - self.ps.x[j]).norm_sqr() < self.rc2:
-                        self.cand[i, ti.min(c, self.max_cand - 1)] = j
-                        c += 1
-        self.ncand[i] = ti.min(c, self.max_cand)
-        if c > self.max_cand:
-            ti.atomic_max(self.grid.err[2], c)
-            if ti.atomic_max(self.grid.err[0], ERR_CANDIDATES) < ERR_CANDIDATES:
-                self.grid.err[1] = i
 
     @ti.func
     def _sweep(self, i, dt, rebuild: ti.template(), advance: ti.template()):
@@ -791,25 +686,23 @@ class Solid2D:
             p = ti.Vector.zero(float, 2)
             k = 0
             if ti.static(self.pair_lists):
-                for q in range(self.ncand[i]):
-                    j = self.cand[i, q]
+                for q in range(self.verlet.ncand[i]):
+                    j = self.verlet.cand[i, q]
                     rij = xi - self.ps.x[j]
                     r2 = rij.norm_sqr()
                     if r2 < s2max:
                         g = self.vol_of(j) * self.grid.store(i, k, j, rij, ti.sqrt(r2))
                         k += 1
-                        A -= g.outer_product(rij)
-                        p -= g
+                        A, p = self.ops.geometry_pair(A, p, g, rij)
                         Gv += (self.ps.v[j] - vi).outer_product(g)
                 self.grid.finish(i, k)
             else:
                 # every candidate, without a branch: grad W is exactly 0 beyond 2h (and at j = i)
-                for q in range(self.ncand[i]):
-                    j = self.cand[i, q]
+                for q in range(self.verlet.ncand[i]):
+                    j = self.verlet.cand[i, q]
                     rij = xi - self.ps.x[j]
                     g = self.vol_of(j) * kernels.dw(rij, ti.sqrt(rij.norm_sqr()), self.h, 2)
-                    A -= g.outer_product(rij)
-                    p -= g
+                    A, p = self.ops.geometry_pair(A, p, g, rij)
                     Gv += (self.ps.v[j] - vi).outer_product(g)
             self.set_geometry(i, A, p)
         if ti.static(advance and not (self.lagrangian and rebuild)):
@@ -818,10 +711,7 @@ class Solid2D:
                 Gv += (self.ps.v[j] - vi).outer_product(self.vol_of(j) * self.grid.dw[i, k])
         if ti.static(advance):
             L2 = Gv @ self.L[i].transpose()     # (grad v)_ab = d v_a / d x_b
-            if ti.static(self.disp_beta > 0.0):
-                self.Gu[i] += dt * L2
-            if ti.static(self.hyper_alpha > 0.0):
-                self.Gv[i] = L2
+            self.disp.record(i, dt, L2)
             D = ti.Matrix([[L2[0, 0], 0.5 * (L2[0, 1] + L2[1, 0]), 0.0],
                            [0.5 * (L2[0, 1] + L2[1, 0]), L2[1, 1], 0.0],
                            [0.0, 0.0, 0.0]])
@@ -847,36 +737,11 @@ class Solid2D:
 
     @ti.func
     def _material_update(self, i, s, D, L2, dt):
-        """The material's stress update, and [open_packing] the open-grain state: a particle
-        the return maps to the stress-free apex while it expands by more than the elastic
-        unloading of the mean stress it had opens by that excess volumetric strain; an open
-        particle stays stress-free, whatever its strain rate, until compaction (the trace of
-        its velocity gradient) has taken the excess back. Without it a cohesionless particle
-        that has spread apart at zero stress takes up a compressive stress at its first
-        compaction, so a loosened layer carries load, and keeps its volume, at any spacing."""
+        """The material's stress update: [open_packing] through the open-grain part, [softening]
+        with the nonlocal degree of softening, [material set] by the particle's material."""
         s_new, deps_p, y_new = s, D * dt, self.yielded[i]
         if ti.static(self.open_packing):
-            trd = (L2[0, 0] + L2[1, 1]) * dt
-            e = self.e_open[i]
-            if e > 0.0:
-                e2 = e + trd
-                self.e_open[i] = ti.max(e2, 0.0)
-                s_new = ti.Matrix.zero(float, 3, 3)
-                if e2 < 0.0:
-                    # back in contact within the step: the compaction past it loads the
-                    # stress-free grains (that fraction of the step's strain increment)
-                    s_new, deps_p, y_new = self.mat.update(s_new, D * (dt * e2 / trd),
-                                                           self.G[i], self.lam[i],
-                                                           self.yielded[i])
-                    deps_p += D * (dt * (1.0 - e2 / trd))
-            else:
-                s_new, deps_p, y_new = self.mat.update(s, D * dt, self.G[i], self.lam[i],
-                                                       self.yielded[i])
-                if s_new[0, 0] + s_new[1, 1] + s_new[2, 2] >= 0.0:
-                    # c = 0: the apex is the only admissible stress with p >= 0
-                    K = self.lam[i] + 2.0 / 3.0 * self.G[i]
-                    p_old = (s[0, 0] + s[1, 1] + s[2, 2]) / 3.0
-                    self.e_open[i] = ti.max(trd + p_old / K, 0.0)
+            s_new, deps_p, y_new = self.grains.update(i, s, D, L2, dt)
         elif ti.static(self.has_soft):
             deg, e_hat = self.soft.degree(self.ps.x[i], self.eps_p[i])
             self.eps_hat[i] = e_hat
@@ -901,7 +766,7 @@ class Solid2D:
         and positions (a second loop: the sweep reads the old v_j and x_j). Returns the largest
         squared displacement since the last binning (lagrangian; 0 otherwise)."""
         ag = self.ground_acc(t)
-        self.disp2[None] = 0.0
+        self.verlet.disp2[None] = 0.0
         for i in range(self.n_own):
             f = self.stress_self(i)
             extra = ti.Vector.zero(float, 2)
@@ -909,16 +774,10 @@ class Solid2D:
             # dispersion correction: C(u) - div grad u, and its velocity twin
             corr_u = ti.Vector.zero(float, 2)
             corr_v = ti.Vector.zero(float, 2)
-            ui = ti.Vector.zero(float, 2)
-            gui = ti.Matrix.zero(float, 2, 2)
-            gvi = ti.Matrix.zero(float, 2, 2)
-            if ti.static(self.disp_beta > 0.0):
-                ui, gui = self.u[i], self.surface_grad(self.Gu[i], i)
-            if ti.static(self.hyper_alpha > 0.0):
-                gvi = self.surface_grad(self.Gv[i], i)
+            ui, gui, gvi = self.disp.own(i)
             nk = self.grid.count[i]
             if ti.static(not self.pair_lists):
-                nk = self.ncand[i]
+                nk = self.verlet.ncand[i]
             for k in range(nk):
                 j = 0
                 dwk = ti.Vector.zero(float, 2)
@@ -927,7 +786,7 @@ class Solid2D:
                     dwk = self.grid.dw[i, k]
                 else:
                     # the candidates again, grad W evaluated again (0 beyond 2h)
-                    j = self.cand[i, k]
+                    j = self.verlet.cand[i, k]
                     rk = xi - self.ps.x[j]
                     dwk = kernels.dw(rk, ti.sqrt(rk.norm_sqr()), self.h, 2)
                 f += self.stress_pair(i, j, dwk)
@@ -939,23 +798,13 @@ class Solid2D:
                 if ti.static(self.art_stress > 0.0):
                     extra += self.astress.pair(i, j, k, dwk)
                 if ti.static(self.disp_beta > 0.0):
-                    ldw = self.L[i] @ dwk
-                    corr_u += self.compact_minus_wide(i, k, j, ldw, self.u[j] - ui,
-                                                      self.surface_grad(self.Gu[j], j) - gui)
-                    if ti.static(self.hyper_alpha > 0.0):
-                        corr_v += self.compact_minus_wide(i, k, j, ldw, self.ps.v[j] - vi,
-                                                          self.surface_grad(self.Gv[j], j) - gvi)
+                    corr_u, corr_v = self.disp.pair(i, k, j, dwk, ui, gui, vi, gvi,
+                                                    corr_u, corr_v)
+            corr, hvisc = self.disp.terms(i, corr_u, corr_v, gui, gvi, rhoi, cpi)
             if ti.static(self.disp_beta > 0.0):
-                on = 1.0
-                if ti.static(self.plastic and self.disp_gate):
-                    on = 1.0 - ti.cast(self.yielded[i] != 0, float)
-                if ti.static(self.dashpot):
-                    if self.ps.flags[i] & FLAG_DASHPOT:
-                        corr_u -= (2.0 / self.dp) * ti.Vector([gui[0, 1], gui[1, 1]])
-                        corr_v -= (2.0 / self.dp) * ti.Vector([gvi[0, 1], gvi[1, 1]])
-                extra += on * self.disp_beta * self.G[i] / rhoi * corr_u
+                extra += corr
             if ti.static(self.hyper_alpha > 0.0):
-                extra += self.hyper_alpha * self.h * cpi * corr_v
+                extra += hvisc
             self.acc[i] = f / self.rho_of(i) + ti.Vector([-ag, -self.gravity]) \
                 - self.damping_f[None] * self.ps.v[i] + self.f_eq[i] + extra
         if ti.static(self.has_soft):
@@ -1001,7 +850,7 @@ class Solid2D:
             if ti.static(self.lagrangian):
                 xn = self.ps.x[i] + dt * v
                 self.ps.x[i] = xn
-                ti.atomic_max(self.disp2[None], (xn - self.x_bin[i]).norm_sqr())
+                self.verlet.moved(i, xn)
             if ti.static(self.has_soft):
                 self.soft.spread(self.ps.x[i], self.vol_of(i), self.eps_p[i])
         if ti.static(self.has_ff):
@@ -1009,7 +858,7 @@ class Solid2D:
             self.ff.advance_func(ag, self.damping_f[None], dt)
         if record:
             self.probes.record(rec_index, self.ps.v, self.acc, ag)
-        return self.disp2[None]
+        return self.verlet.disp2[None]
 
     @ti.func
     def _free_field_velocity(self, i, v, dt):
@@ -1047,13 +896,7 @@ class Solid2D:
         xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.rho_of(i)
         corr_u = ti.Vector.zero(float, 2)
         corr_v = ti.Vector.zero(float, 2)
-        ui = ti.Vector.zero(float, 2)
-        gui = ti.Matrix.zero(float, 2, 2)
-        gvi = ti.Matrix.zero(float, 2, 2)
-        if ti.static(self.disp_beta > 0.0):
-            ui, gui = self.u[i], self.surface_grad(self.Gu[i], i)
-        if ti.static(self.hyper_alpha > 0.0):
-            gvi = self.surface_grad(self.Gv[i], i)
+        ui, gui, gvi = self.disp.own(i)
         for k in range(self.grid.count[i]):
             j = self.grid.nbr[i, k]
             dwk = self.grid.dw[i, k]
@@ -1063,24 +906,10 @@ class Solid2D:
             if ti.static(self.av_alpha > 0.0):
                 visc -= self.visc.monaghan_pair(xi, vi, cpi, rhoi, j, dwk)
             if ti.static(self.disp_beta > 0.0):
-                ldw = self.L[i] @ dwk
-                corr_u += self.compact_minus_wide(i, k, j, ldw, self.u[j] - ui,
-                                                  self.surface_grad(self.Gu[j], j) - gui)
-                if ti.static(self.hyper_alpha > 0.0):
-                    corr_v += self.compact_minus_wide(i, k, j, ldw, self.ps.v[j] - vi,
-                                                      self.surface_grad(self.Gv[j], j) - gvi)
-        corr = ti.Vector.zero(float, 2)
-        if ti.static(self.disp_beta > 0.0):
-            on = 1.0
-            if ti.static(self.plastic and self.disp_gate):
-                on = 1.0 - ti.cast(self.yielded[i] != 0, float)
-            if ti.static(self.dashpot):
-                if self.ps.flags[i] & FLAG_DASHPOT:
-                    corr_u -= (2.0 / self.dp) * ti.Vector([gui[0, 1], gui[1, 1]])
-                    corr_v -= (2.0 / self.dp) * ti.Vector([gvi[0, 1], gvi[1, 1]])
-            corr = on * self.disp_beta * self.G[i] / rhoi * corr_u
+                corr_u, corr_v = self.disp.pair(i, k, j, dwk, ui, gui, vi, gvi, corr_u, corr_v)
+        corr, hvisc = self.disp.terms(i, corr_u, corr_v, gui, gvi, rhoi, cpi)
         if ti.static(self.hyper_alpha > 0.0):
-            visc += self.hyper_alpha * self.h * cpi * corr_v
+            visc += hvisc
         a_int = f / self.rho_of(i) + ti.Vector([0.0, -self.gravity]) + self.f_eq[i]
         return a_int, corr, visc
 
@@ -1306,9 +1135,10 @@ class Solid2D:
             raise ConfigError(f"rebuild_every={self.rebuild_every}: a step between rebuilds reads "
                               f"the neighbour lists, so it needs pair_lists=True")
         rebuild = self.lagrangian and self.step_count % self.rebuild_every == 0
-        rebin = rebuild and (self._need_bin or self.skin == 0.0)
+        rebin = rebuild and self.verlet.rebin()
         self.grid.builds += int(rebin)
-        self.n_bins += int(rebin)
+        if rebin:
+            self.verlet.binned()
         if self._pass1(dt, rebuild, True, rebin):
             self.grid.check(self.ps.x)
         if self.walls is not None:
@@ -1327,8 +1157,7 @@ class Solid2D:
         if self.energy_on:
             self._energy_post(self.t, dt)
         if self.lagrangian:
-            # a pair within 2h now was within 2h + skin at the binning if nobody moved skin/2
-            self._need_bin = d2 >= (0.45 * self.skin) ** 2
+            self.verlet.after_step(d2)
         self.t += dt
 
     def _particle_fields(self):
@@ -1341,7 +1170,7 @@ class Solid2D:
         if self.walls is not None:
             fs += self.walls.fields()
         if self.open_packing:
-            fs.append(self.e_open)
+            fs.append(self.grains.e_open)
         if self.has_ff:
             fs.append(self.ff.node)
         if self.base_share:
@@ -1362,6 +1191,18 @@ class Solid2D:
         self.probes.follow(self._order)
         self.neighbours()
         self.n_sorts += 1
+
+    @property
+    def n_bins(self) -> int:
+        """How often the grid was binned for the Verlet candidates."""
+        return self.verlet.n_bins
+
+    def state_objects(self) -> dict:
+        """The solver and the parts whose state a checkpoint keeps (see
+        :mod:`taichi_sph.io.checkpoint`), by name; absent parts are None."""
+        return dict(solver=self, grid=self.grid, ops=self.ops, ps=self.ps, verlet=self.verlet,
+                    disp=self.disp, grains=self.grains, soft=self.soft, ff=self.ff,
+                    walls=self.walls)
 
     def particle_array(self, field) -> np.ndarray:
         """A per-particle field as NumPy in the original particle order."""

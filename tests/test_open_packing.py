@@ -50,7 +50,7 @@ def test_given_an_expanded_cohesionless_block_then_it_stays_stress_free_until_co
     s, ps, K = _block(True)
     p0 = -10e3
     _strain(s, ps, 1.0, 0.01)                         # areal strain +0.02 (log)
-    e = s.e_open.to_numpy()
+    e = s.grains.e_open.to_numpy()
     expected = 0.02 + p0 / K                          # 0.02 - 0.006
     print(f"open strain {e.min():.6f}..{e.max():.6f}, expected {expected:.6f}")
     assert np.abs(_mean_stress(s)).max() == 0.0
@@ -58,13 +58,13 @@ def test_given_an_expanded_cohesionless_block_then_it_stays_stress_free_until_co
     # compact by less than the excess: still open, still no stress
     _strain(s, ps, -1.0, 0.5 * expected / 2.0)
     assert np.abs(s.sigma.to_numpy()).max() == 0.0
-    assert np.allclose(s.e_open.to_numpy(), 0.5 * expected, rtol=1e-9, atol=1e-12)
+    assert np.allclose(s.grains.e_open.to_numpy(), 0.5 * expected, rtol=1e-9, atol=1e-12)
     # the rest of the way back: contact again, and the mean stress is K times the compaction
     # past the excess, i.e. exactly where it started
     _strain(s, ps, -1.0, 0.01 - 0.5 * expected / 2.0)
     p = _mean_stress(s)
     print(f"mean stress back at the start {p.min():.2f}..{p.max():.2f} Pa (p0 {p0:.0f})")
-    assert (s.e_open.to_numpy() == 0.0).all()
+    assert (s.grains.e_open.to_numpy() == 0.0).all()
     assert np.allclose(p, p0, rtol=1e-6)
 
 
@@ -86,7 +86,7 @@ def test_given_elastic_unloading_only_then_nothing_opens(ti64):
     particles never reach the apex, the open strain stays 0 and the stress returns to p0."""
     s, ps, K = _block(True)
     _strain(s, ps, 1.0, 0.002)
-    assert (s.e_open.to_numpy() == 0.0).all()
+    assert (s.grains.e_open.to_numpy() == 0.0).all()
     assert (_mean_stress(s) < 0.0).all()
     _strain(s, ps, -1.0, 0.002)
     assert np.allclose(_mean_stress(s), -10e3, rtol=1e-6)

@@ -312,7 +312,7 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
         hist["vmax"].append(float(np.sqrt((v[moving] ** 2).sum(1)).max()))
 
     rest = dict(since=None, t=None)
-    objs = dict(solver=s, grid=m["grid"], ops=m["ops"], ps=ps, walls=s.walls)
+    objs = s.state_objects()
     start = 0
     if resume is not None:
         from ..io import checkpoint as _ckpt
@@ -546,7 +546,7 @@ def _main(argv=None):
           f"{res['n_steps']} steps of dt={res['dt']:.3g} s; compile {res['compile_s']:.1f} s, "
           f"run {res['wall_s']:.1f} s")
     nu = res["viscosity_nu"]
-    print(f"  viscosity: " + (f"nu = {nu:g} m^2/s (alpha = {res['viscosity_alpha']:.3g} at this dp, "
+    print("  viscosity: " + (f"nu = {nu:g} m^2/s (alpha = {res['viscosity_alpha']:.3g} at this dp, "
                               f"on approaching and separating pairs)" if nu is not None else
                               f"numerical, alpha = {res['viscosity_alpha']:g} relative to h")
           + ("; open grains" if cfg.open_packing else ""))

@@ -341,7 +341,7 @@ def simulate(cfg: Ground2DConfig, opts: RunOptions, writer=None, progress=False,
     fr_every = every(cfg.frame_dt, dt)
     frames = []
     written = [0]
-    objs = dict(solver=solver, grid=m["grid"], ops=m["ops"], ps=m["ps"], ff=solver.ff)
+    objs = solver.state_objects()
     start = 0
     if resume is not None:
         from ..io import checkpoint as _ckpt

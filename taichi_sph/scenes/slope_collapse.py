@@ -189,12 +189,6 @@ def shaking_motion(cfg: SlopeConfig):
     return m
 
 
-def _state_objects(m):
-    """The objects whose state a checkpoint keeps (see :mod:`taichi_sph.io.checkpoint`)."""
-    s = m["solver"]
-    return dict(solver=s, grid=m["grid"], ops=m["ops"], ps=m["ps"], soft=s.soft, ff=s.ff)
-
-
 def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, progress=False,
              motion=None, structure=None, desc=SCENE, checkpoint_every=None, resume=None):
     """Settle, shake, write frames; returns histories and timings. ``structure``: the
@@ -217,7 +211,7 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
     rd_every = max(1, int(round(cfg.render_dt / dt)))
     hist = {"t": [], "crest_disp": []}
     loop = dict(g=0, n_frames=0)
-    objs = _state_objects(m)
+    objs = s.state_objects()
     if resume is None:
         # settling: gravity only (the motion starts at t = 0, so t < 0 has no input), strong damping
         s.begin_stage(-n_settle * dt, cfg.settle_damping, recording=False)
