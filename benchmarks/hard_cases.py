@@ -47,7 +47,6 @@ import argparse
 import contextlib
 import csv
 import json
-import math
 import os
 import subprocess
 import sys

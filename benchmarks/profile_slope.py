@@ -10,8 +10,6 @@ machine shows between the windows.
 import argparse
 import time
 
-import numpy as np
-
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

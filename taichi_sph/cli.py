@@ -26,8 +26,7 @@ SCENES = ("wave_bar_1d", "soil_column_1d", "ground_2d", "slope_collapse", "granu
 
 
 def _render(argv):
-    from .io import read_run
-    from .render import available_fields, render_run
+    from .render import render_run
     p = argparse.ArgumentParser(prog="taichi-sph render")
     p.add_argument("run", help="a run file (HDF5) written by a scene")
     p.add_argument("--field", default="plastic_strain")

@@ -11,7 +11,6 @@ import difflib
 import json
 import math
 import numbers
-from typing import Any
 
 from .errors import ConfigError
 

@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError, TaichiSPHError
-from .model import _closest, _one_of, _pos, _Table
+from .model import _closest, _one_of, _Table
 
 SWEEP_KEYS = ("model", "scene", "overrides", "records", "format", "units", "pga", "scale",
               "precision", "samples", "cluster", "output")

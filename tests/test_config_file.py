@@ -11,7 +11,7 @@ import pytest
 
 from taichi_sph.config import RunOptions, SlopeConfig
 from taichi_sph.errors import ConfigError
-from taichi_sph.runner import config_from_args, given_dests
+from taichi_sph.runner import given_dests
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -14,7 +14,6 @@ import pytest
 
 from taichi_sph import sweep as swp
 from taichi_sph.fragility import fit_lognormal, probability
-from taichi_sph.errors import ConfigError
 
 SUITE = Path(__file__).resolve().parents[1].parent / "shared" / "motions" / "suite"
 RECORDS = sorted(SUITE.glob("*.csv"))
