@@ -353,7 +353,12 @@ class SlopeConfig(_Config):
     x in [0, length] m, y in [0, foundation_height]; slope toe at ``toe_x``, face at
     ``face_angle`` deg rising ``slope_height`` m to the crest, plateau to x = length.
     vs_slope, vs_foundation [m/s]; density [kg/m^3]; nu; cohesion, phi [Pa, deg] before yield;
-    cohesion_residual, phi_residual: the residual strength; softening: how the strength goes
+    cohesion_residual, phi_residual: the residual strength; dilation: the dilation angle psi
+    [deg] of the plastic flow (None, the paper's: associated, psi = phi at peak and
+    phi_residual at residual strength; 0: no plastic volume change); dilation_residual: the
+    dilation angle at the residual strength where it differs (None: as ``dilation`` says; 0: a
+    softened soil flows at constant volume, as at its critical state); softening: how the
+    strength goes
     from peak to residual: ``nonlocal`` (the default: the regularised law of
     :mod:`taichi_sph.materials.softening`, linear in the over-nonlocal equivalent plastic strain
     averaged over ``softening_length`` [m], residual at ``softening_strain``, over-nonlocal factor
@@ -404,6 +409,8 @@ class SlopeConfig(_Config):
     phi: float = 20.0
     cohesion_residual: float = 30e3
     phi_residual: float = 10.0
+    dilation: float | None = None
+    dilation_residual: float | None = None
     softening: str = "nonlocal"
     softening_length: float = 1.0
     softening_strain: float = 0.1
@@ -452,6 +459,17 @@ class SlopeConfig(_Config):
             _nonneg(name, getattr(self, name))
         for name in ("phi", "phi_residual"):
             _in_range(name, getattr(self, name), 0.0, 89.0)
+        if self.dilation is not None:
+            _in_range("dilation", self.dilation, 0.0, 89.0)
+            phi_min = min(self.phi, self.phi_residual) if self.softening != "none" else self.phi
+            if self.dilation > phi_min:
+                raise ConfigError(f"dilation={self.dilation} must not exceed the friction angle "
+                                  f"({phi_min} deg)")
+        if self.dilation_residual is not None:
+            _in_range("dilation_residual", self.dilation_residual, 0.0, 89.0)
+            if self.dilation_residual > self.phi_residual:
+                raise ConfigError(f"dilation_residual={self.dilation_residual} must not exceed "
+                                  f"phi_residual ({self.phi_residual} deg)")
         _in_range("cfl", self.cfl, 0.0, 1.0, lo_open=True)
         _positive("capture_eps", self.capture_eps)
         _optional_positive("pga", self.pga)

@@ -81,6 +81,7 @@ class Material:
     softening: str = "none"
     cohesion_residual: float | None = None
     phi_residual: float | None = None
+    psi_residual: float | None = None
 
     def strength_key(self):
         """What makes two materials the same strength for the solver."""
@@ -88,7 +89,8 @@ class Material:
             return ("elastic",)
         return (self.cohesion, self.phi, self.psi, self.softening,
                 self.cohesion_residual if self.softening != "none" else None,
-                self.phi_residual if self.softening != "none" else None)
+                self.phi_residual if self.softening != "none" else None,
+                self.psi_residual if self.softening != "none" else None)
 
     def lame(self):
         """dict(G, lam, vp) in Pa, Pa, m/s."""
@@ -106,11 +108,13 @@ class Material:
             return self
         phi = math.degrees(math.atan(math.tan(math.radians(self.phi)) / F))
         return dataclasses.replace(self, cohesion=self.cohesion / F, phi=phi, psi=None,
-                                   softening="none", cohesion_residual=None, phi_residual=None)
+                                   softening="none", cohesion_residual=None, phi_residual=None,
+                                   psi_residual=None)
 
     def peak(self) -> "Material":
         return self if self.model == "elastic" else dataclasses.replace(
-            self, softening="none", cohesion_residual=None, phi_residual=None)
+            self, softening="none", cohesion_residual=None, phi_residual=None,
+            psi_residual=None)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -307,8 +311,10 @@ def _read_material(src, k, raw):
         soft = t.get("softening", str, "none", check=_one_of(SOFTENING))
         cr = t.get("cohesion_residual", float, None, check=_nonneg)
         pr = t.get("phi_residual", float, None, check=_angle)
+        psr = t.get("psi_residual", float, None, check=_angle)
         if soft == "none":
-            for key, v in (("cohesion_residual", cr), ("phi_residual", pr)):
+            for key, v in (("cohesion_residual", cr), ("phi_residual", pr),
+                           ("psi_residual", psr)):
                 if v is not None:
                     raise t.err(key, 'a residual strength needs softening = "paper" or "nonlocal"')
         else:
@@ -319,8 +325,11 @@ def _read_material(src, k, raw):
             if cr > c or pr > phi:
                 raise t.err("cohesion_residual", "the residual strength must not exceed the peak "
                             f"(c {cr:g} > {c:g} or phi {pr:g} > {phi:g})")
+            if psr is not None and psr > pr:
+                raise t.err("psi_residual", f"the residual dilation angle must not exceed "
+                            f"phi_residual = {pr:g}, got {psr:g}")
         kw.update(cohesion=c, phi=phi, psi=psi, softening=soft, cohesion_residual=cr,
-                  phi_residual=pr)
+                  phi_residual=pr, psi_residual=psr)
     t.done()
     return Material(**kw)
 

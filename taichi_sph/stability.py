@@ -64,8 +64,10 @@ def fails(t, u, floor=0.0) -> tuple[bool, float]:
 def reduced(cfg, F: float):
     """The slope's config with its peak strength divided by F and no softening."""
     phi = math.degrees(math.atan(math.tan(math.radians(cfg.phi)) / F))
+    psi = None if cfg.dilation is None else min(cfg.dilation, phi)
     return dataclasses.replace(cfg, cohesion=cfg.cohesion / F, phi=phi, softening="none",
-                               cohesion_residual=cfg.cohesion / F, phi_residual=phi)
+                               cohesion_residual=cfg.cohesion / F, phi_residual=phi,
+                               dilation=psi)
 
 
 def lem_section(cfg):

@@ -65,6 +65,21 @@ def _bad(tmp_path, old, new):
 
 # ------------------------------------------------------------------------------ reading
 
+def test_given_a_residual_dilation_angle_then_the_solver_material_dilates_to_it(tmp_path, ti64):
+    import types
+    from taichi_sph.scenes.model_2d import law
+    m = mdl.load(_bad(tmp_path, "phi = 30.0", "phi = 30.0\nsoftening = \"nonlocal\"\n"
+                      "phi_residual = 20.0\npsi_residual = 0.0"))
+    soil = m.material("soil")
+    assert soil.psi is None and soil.psi_residual == 0.0
+    assert soil.peak().psi_residual is None and soil.reduced(1.5).psi_residual is None
+    cfg = types.SimpleNamespace(softening_length=1.0, nonlocal_m=2.0, softening_strain=0.1)
+    grid = types.SimpleNamespace(lo=np.zeros(2), hi=np.array([20.0, 8.0]))
+    mat, soft = law(m, cfg, grid)
+    mc = mat.materials[0]                  # soil and the elastic rock: a material set
+    assert mc.psi_deg == 30.0 and mc.psi_residual_deg == 0.0 and soft is not None
+
+
 def test_given_a_good_model_then_it_reads_with_its_materials_regions_and_probes(tmp_path):
     m = mdl.load(_write(tmp_path, GOOD))
     assert m.name == "block" and m.dp == 1.0 and m.kh == 2.5 and m.method == "cspm"
@@ -112,6 +127,11 @@ BAD = [
      r"\[base\].vs: only with type = 'compliant'"),
     ("unknown base", "[output]", "[base]\ntype = \"elastic\"\n\n[output]",
      r"\[base\].type: must be one of 'rigid', 'compliant'"),
+    ("psi_residual without softening", "phi = 30.0", "phi = 30.0\npsi_residual = 0.0",
+     r"material 'soil'.psi_residual: a residual strength needs softening"),
+    ("psi_residual above phi_residual", "phi = 30.0",
+     "phi = 30.0\nsoftening = \"nonlocal\"\nphi_residual = 20.0\npsi_residual = 25.0",
+     r"material 'soil'.psi_residual: the residual dilation angle must not exceed phi_residual = 20"),
 ]
 
 

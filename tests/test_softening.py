@@ -179,6 +179,36 @@ def test_given_soft_0_half_1_when_update_soft_then_peak_mid_and_residual_mohr_co
     assert np.all(yield_function_numpy(s[on_mid], C_P, PHI_P) < 0)
 
 
+def test_given_psi_residual_0_when_update_soft_then_associated_at_peak_and_no_dilation_softened(ti64):
+    """``psi_residual_deg = 0``: the dilation angle goes from psi = phi (associated) at the peak
+    to 0 at the residual strength, as the friction angle goes to its residual value. Fully
+    softened, a plastic step changes no volume (trace of the plastic strain increment 0) and is
+    the non-associated Mohr-Coulomb of the residual strength; at the peak it is the associated
+    one, which dilates."""
+    from taichi_sph.errors import ConfigError
+    from taichi_sph.materials import MohrCoulomb
+    mat = MohrCoulomb(C_P, PHI_P, c_residual=C_R, phi_residual_deg=PHI_R,
+                      decomposition="plane_strain", psi_residual_deg=0.0)
+    assert mat.psi_residual_deg == 0.0 and mat.psi_deg == PHI_P
+    sig, d = _trial_states()
+    scale = 200e3
+    for soft, ref in ((1.0, MohrCoulomb(C_R, PHI_R, psi_deg=0.0, decomposition="plane_strain")),
+                      (0.0, MohrCoulomb(C_P, PHI_P, decomposition="plane_strain"))):
+        s, e, y = update_soft_numpy(mat, sig, d, G_EL, LAM_EL, soft)
+        rs, re, ry = ref.update_numpy(sig, d, G_EL, LAM_EL)
+        np.testing.assert_allclose(s, rs, rtol=0, atol=1e-12 * scale, err_msg=f"soft={soft}")
+        np.testing.assert_allclose(e, re, rtol=0, atol=1e-12 * scale / G_EL, err_msg=f"soft={soft}")
+        plastic = y == 1
+        assert plastic.sum() >= 5
+        vol = np.trace(e, axis1=1, axis2=2)[plastic]
+        if soft == 1.0:
+            assert np.abs(vol).max() <= 1e-12 * np.abs(e[plastic]).max()
+        else:
+            assert vol.min() > 0.0              # associated: every plastic step dilates
+    with pytest.raises(ConfigError, match="psi_residual_deg=12.0 must not exceed"):
+        MohrCoulomb(C_P, PHI_P, c_residual=C_R, phi_residual_deg=PHI_R, psi_residual_deg=12.0)
+
+
 # ----------------------------------------------------------------------------------------------
 # 2. the averaging operator
 # ----------------------------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """Strength reduction and yield acceleration (taichi_sph.stability): the failure criterion, the
 bisection, the bracket errors, and the command line's bad input (one `error:` line, exit 2)."""
-import json
+import dataclasses
 import math
 import subprocess
 import sys
@@ -80,6 +80,11 @@ def test_given_strength_reduction_then_c_and_tan_phi_are_divided_by_F_and_soften
     assert r.cohesion == pytest.approx(cfg.cohesion / 1.6)
     assert math.tan(math.radians(r.phi)) == pytest.approx(math.tan(math.radians(cfg.phi)) / 1.6)
     assert r.softening == "none" and r.cohesion_residual == r.cohesion and r.phi_residual == r.phi
+    assert r.dilation is None                      # associated stays associated
+    # a given dilation angle is kept, and capped by the reduced friction angle
+    assert reduced(dataclasses.replace(cfg, dilation=0.0), 1.6).dilation == 0.0
+    r = reduced(dataclasses.replace(cfg, dilation=10.0, phi_residual=20.0), 3.0)
+    assert r.dilation == pytest.approx(r.phi) and r.phi < 10.0
 
 
 @pytest.mark.slow
@@ -95,6 +100,8 @@ def test_given_an_f_bracket_where_the_slope_already_fails_then_fos_exits_2_namin
 @pytest.mark.parametrize("args,needles", [
     (("--softening-length", "-1"), ("softening_length", "positive")),
     (("--softening", "exponential"), ("softening", "nonlocal, paper, none")),
+    (("--dilation", "15"), ("dilation=15.0", "friction angle (10.0 deg)")),
+    (("--dilation", "-1"), ("dilation",)),
 ])
 def test_given_a_bad_softening_option_then_the_slope_exits_2_naming_it(tmp_path, args, needles):
     r = subprocess.run([sys.executable, "scenes/slope_collapse.py", "--no-progress",

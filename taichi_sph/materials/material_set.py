@@ -55,7 +55,7 @@ class MaterialSet:
                 raise ConfigError(f"material {k}: a MaterialSet holds MohrCoulomb or None (elastic), "
                                   f"got {m!r}")
             r = math.radians
-            psi_r = m.phi_residual_deg if m.associated else m.psi_deg
+            psi_r = m.psi_residual_deg
             mode = MODE_NONLOCAL if k in nonlocal_ids else (MODE_PAPER if m.softening else MODE_PEAK)
             rows.append([mode, m.c, m.sin_phi, m.cos_phi, m.sin_psi, m.c_residual, m.sin_phi_r,
                          m.cos_phi_r, m.sin_psi_r, r(m.phi_deg), r(m.phi_residual_deg),

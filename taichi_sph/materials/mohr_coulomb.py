@@ -314,7 +314,9 @@ class MohrCoulomb(_NumpyUpdate):
     """Elasto-perfectly-plastic Mohr-Coulomb material with optional strength drop after yield.
 
     c [Pa], phi_deg [deg]: peak cohesion and friction angle. psi_deg: dilation angle (None =
-    associated, psi = phi, in both the peak and the residual state). c_residual, phi_residual_deg:
+    associated, psi = phi, in both the peak and the residual state); psi_residual_deg: the
+    dilation angle at the residual strength where it differs (None: as psi_deg says; 0: no
+    volume change once softened, as a soil at its critical state). c_residual, phi_residual_deg:
     the paper's Case 4 softening (c = 60 kPa, phi = 20 deg -> 30 kPa, 10 deg): once a particle
     has yielded it keeps the residual values. Either may be None (= the peak value).
 
@@ -337,7 +339,7 @@ class MohrCoulomb(_NumpyUpdate):
     DECOMPOSITIONS = ("auto", "plane_strain", "jacobi")
 
     def __init__(self, c, phi_deg, psi_deg=None, c_residual=None, phi_residual_deg=None,
-                 decomposition="auto"):
+                 decomposition="auto", psi_residual_deg=None):
         if decomposition not in self.DECOMPOSITIONS:
             raise ConfigError(f"decomposition must be one of {', '.join(self.DECOMPOSITIONS)}, "
                               f"got {decomposition!r}")
@@ -354,6 +356,13 @@ class MohrCoulomb(_NumpyUpdate):
         if self.c_residual == 0.0 and self.phi_residual_deg == 0.0:
             raise ConfigError("c_residual and phi_residual_deg cannot both be zero")
         psi_res_deg = self.phi_residual_deg if self.associated else self.psi_deg
+        if psi_residual_deg is not None:
+            psi_res_deg = _angle("psi_residual_deg", psi_residual_deg)
+            if psi_res_deg > self.phi_residual_deg:
+                raise ConfigError(f"psi_residual_deg={psi_res_deg} must not exceed "
+                                  f"phi_residual_deg={self.phi_residual_deg}")
+        self.psi_residual_deg = psi_res_deg
+        self.psi_residual_given = psi_residual_deg is not None
         self.softening = (self.c_residual != self.c or self.phi_residual_deg != self.phi_deg)
         r = math.radians
         # compile-time constants of the ti.func below
@@ -445,6 +454,8 @@ class MohrCoulomb(_NumpyUpdate):
             s += f", psi_deg={self.psi_deg!r}"
         if self.softening:
             s += f", c_residual={self.c_residual!r}, phi_residual_deg={self.phi_residual_deg!r}"
+        if self.psi_residual_given:
+            s += f", psi_residual_deg={self.psi_residual_deg!r}"
         if self.decomposition != "auto":
             s += f", decomposition={self.decomposition!r}"
         return s + ")"

@@ -134,7 +134,8 @@ def law(model: mdl.Model, cfg, grid):
         if m.softening == "none":
             return MohrCoulomb(m.cohesion, m.phi, psi_deg=m.psi, decomposition="plane_strain")
         return MohrCoulomb(m.cohesion, m.phi, psi_deg=m.psi, c_residual=m.cohesion_residual,
-                           phi_residual_deg=m.phi_residual, decomposition="plane_strain")
+                           phi_residual_deg=m.phi_residual, psi_residual_deg=m.psi_residual,
+                           decomposition="plane_strain")
 
     keys = {m.strength_key() for m in mats_used}
     if keys == {("elastic",)}:

@@ -172,8 +172,11 @@ def slope_material(cfg: SlopeConfig, grid):
     from ..materials import MohrCoulomb
     from ..materials.softening import NonlocalSoftening
     if cfg.softening == "none":
-        return MohrCoulomb(cfg.cohesion, cfg.phi, decomposition="plane_strain"), None
-    material = MohrCoulomb(cfg.cohesion, cfg.phi, c_residual=cfg.cohesion_residual,
+        return MohrCoulomb(cfg.cohesion, cfg.phi, psi_deg=cfg.dilation,
+                           decomposition="plane_strain"), None
+    material = MohrCoulomb(cfg.cohesion, cfg.phi, psi_deg=cfg.dilation,
+                           psi_residual_deg=cfg.dilation_residual,
+                           c_residual=cfg.cohesion_residual,
                            phi_residual_deg=cfg.phi_residual, decomposition="plane_strain")
     if cfg.softening == "paper" or not material.softening:
         return material, None
@@ -539,6 +542,10 @@ HELP = {
     "density": "density [kg/m^3]", "nu": "Poisson's ratio",
     "cohesion": "peak cohesion [Pa]", "phi": "peak friction angle [deg]",
     "cohesion_residual": "residual cohesion [Pa]", "phi_residual": "residual friction angle [deg]",
+    "dilation": "dilation angle [deg] (default: associated, psi = phi; 0: no plastic volume "
+                "change)",
+    "dilation_residual": "dilation angle at the residual strength [deg] (default: as "
+                         "--dilation; 0: constant-volume flow once softened)",
     "softening": "nonlocal (regularised, with the length --softening-length; the default), "
                  "paper (residual on the first yield) or none",
     "softening_length": "the nonlocal law's material length ell [m]",
