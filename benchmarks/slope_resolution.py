@@ -9,7 +9,12 @@ every ``--dp``. Measured per run (from the settled state):
 * the displaced area: particles whose final |u| exceeds 0.5 m, times dp^2 [m^2];
 * the depth of the main slip surface below the crest: along the particles that started on the
   vertical through the crest (within dp/2), the depth below the crest at which |u| first falls
-  under half the crest's |u| (interpolated between particles) [m].
+  under half the crest's |u| (interpolated between particles) [m];
+* measures of the slide that do not rest on one particle: the final |mean u| of the particles
+  that started within :data:`PATCH_RADIUS` of the crest (``patch_u_end``), the final |mean u|
+  of the displaced particles (the shift of their centroid, ``mass_shift_m``), and how far the
+  deposit's front lies beyond the toe (the 1st percentile of the displaced particles' final
+  x, ``front_m``).
 
     python benchmarks/slope_resolution.py --dp 1,0.5,0.25 --variants default,paper
     python benchmarks/slope_resolution.py --dp 0.5 --variants alpha0,alpha0.05,alpha0.2
@@ -17,7 +22,8 @@ every ``--dp``. Measured per run (from the settled state):
 ``--variants`` names entries of :data:`VARIANTS` (or ``key=value[;key=value]`` overrides of
 SlopeConfig fields, e.g. ``cfl=0.25``). Rows are appended to ``OUT/slope_resolution.csv`` as each
 run ends (so a stopped study keeps what it measured); ``--plot`` draws ``slope_resolution.png``
-from that table. ``--quick`` (the CI smoke run): dp 2 m, 1 s of shaking.
+from that table; each run's final state (positions, displacements, the crest's history) is kept
+in ``OUT/final_VARIANT_dpDP.npz``. ``--quick`` (the CI smoke run): dp 2 m, 1 s of shaking.
 """
 import argparse
 import csv
@@ -50,10 +56,18 @@ VARIANTS = {
     "settle3": {"t_settle": 3.0},
     # on after the shaking until the slide has stopped (it does within 25 s at dp >= 0.25 m)
     "to_rest": {"t_after": 25.0},
+    # the flow rule: no plastic volume change at all, or none once softened (the dilation
+    # angle softening to 0 with the strength)
+    "dilation0": {"dilation": 0.0},
+    "dilation_residual0": {"dilation_residual": 0.0},
 }
 
 FIELDS = ["variant", "overrides", "dp", "n_particles", "u_2s", "u_4s", "u_8s", "u_end",
-          "dx_end", "dy_end", "displaced_area_m2", "slip_depth_m", "t_end_s", "wall_s", "status"]
+          "dx_end", "dy_end", "displaced_area_m2", "slip_depth_m", "t_end_s", "wall_s", "status",
+          "patch_u_end", "mass_shift_m", "front_m"]
+
+#: radius of the crest patch [m] (chosen: a fixed physical size, four spacings at dp 0.25 m)
+PATCH_RADIUS = 1.0
 
 
 def parse_variant(name):
@@ -102,16 +116,24 @@ def measure(res, cfg):
     x0 = fin["x"] - u
     top = cfg.foundation_height + cfg.slope_height
     crest = x0[res["crest"]]
-    area = float((np.linalg.norm(u, axis=1) > 0.5).sum() * cfg.dp ** 2)
+    moved = np.linalg.norm(u, axis=1) > 0.5
+    area = float(moved.sum() * cfg.dp ** 2)
+    patch = np.hypot(x0[:, 0] - crest[0], x0[:, 1] - crest[1]) <= PATCH_RADIUS
+    mass_shift = float(np.linalg.norm(u[moved].mean(axis=0))) if moved.any() else 0.0
+    # the deposit's front beyond the toe (downslope is -x): the 1st percentile of the displaced
+    # particles' final x, so that one particle thrown ahead does not set it
+    front = float(cfg.toe_x - np.quantile(fin["x"][moved, 0], 0.01)) if moved.any() else 0.0
 
     def at(ts):
         return float(np.interp(ts, t, um)) if t[-1] >= ts - 1e-9 else float("nan")
     return dict(u_2s=at(2.0), u_4s=at(4.0), u_8s=at(8.0), u_end=float(um[-1]),
                 dx_end=float(d[-1, 0]), dy_end=float(d[-1, 1]), displaced_area_m2=area,
-                slip_depth_m=slip_depth(x0, u, (crest[0], top), cfg.dp), t_end_s=float(t[-1]))
+                slip_depth_m=slip_depth(x0, u, (crest[0], top), cfg.dp), t_end_s=float(t[-1]),
+                patch_u_end=float(np.linalg.norm(u[patch].mean(axis=0))),
+                mass_shift_m=mass_shift, front_m=front)
 
 
-def run_one(dp, overrides, precision, t_end=None):
+def run_one(dp, overrides, precision, t_end=None, keep=None):
     from taichi_sph.config import RunOptions, SlopeConfig
     from taichi_sph.scenes.slope_collapse import simulate
     kw = dict(dp=dp, render=False, frame_dt=0.25)
@@ -123,6 +145,10 @@ def run_one(dp, overrides, precision, t_end=None):
     res = simulate(cfg, RunOptions(precision=precision, progress=False))
     row = dict(dp=dp, n_particles=res["n_particles"], wall_s=round(time.perf_counter() - t0, 1))
     row.update(measure(res, cfg))
+    if keep is not None:       # the final state, for measures not in the table
+        fin = res["final"]
+        np.savez_compressed(keep, x=fin["x"], u=fin["displacement"], crest=res["crest"],
+                            t=res["hist"]["t"], crest_disp=res["hist"]["crest_disp"])
     return row
 
 
@@ -192,7 +218,8 @@ def main(argv=None):
             ov = parse_variant(name)
             row = dict(variant=name, overrides=";".join(f"{k}={v}" for k, v in ov.items()))
             try:
-                row.update(run_one(dp, ov, a.precision, a.t_end))
+                keep = out / f"final_{name.replace(';', '_').replace('=', '')}_dp{dp:g}.npz"
+                row.update(run_one(dp, ov, a.precision, a.t_end, keep))
             except TaichiSPHError as e:          # a run that diverged is a result too
                 row.update(dp=dp, status=f"{type(e).__name__}: {e}"[:300])
                 print(f"{name:12s} dp={dp:<6g} stopped: {row['status']}", flush=True)
@@ -204,7 +231,9 @@ def main(argv=None):
             new = False
             print(f"{name:12s} dp={dp:<6g} n={row['n_particles']:6d} |u| 2/4/8 s/end "
                   f"{row['u_2s']:.3f} {row['u_4s']:.3f} {row['u_8s']:.3f} {row['u_end']:.3f} m, "
-                  f"area {row['displaced_area_m2']:.1f} m2, slip depth {row['slip_depth_m']:.2f} m "
+                  f"area {row['displaced_area_m2']:.1f} m2, slip depth {row['slip_depth_m']:.2f} m, "
+                  f"patch {row['patch_u_end']:.3f} m, mass shift {row['mass_shift_m']:.3f} m, "
+                  f"front {row['front_m']:.2f} m "
                   f"(wall {row['wall_s']:.0f} s)", flush=True)
     print(f"wrote {path}")
     return 0
