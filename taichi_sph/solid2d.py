@@ -57,8 +57,9 @@ sides (:mod:`taichi_sph.free_field`), the dispersion correction (:mod:`taichi_sp
 the nonlocal softening (:mod:`taichi_sph.materials.softening`) and, in the neighbour module, the
 Verlet candidates (:class:`taichi_sph.neighbours.VerletLists`); A_i and psi_i are summed
 through :meth:`taichi_sph.operators.Operators.geometry_pair`; open grains, with their
-cohesionless material, in :mod:`taichi_sph.materials.open_grains`. The momentum form, the
-compliant base's dashpots and the energy account are still the solver's own.
+cohesionless material, in :mod:`taichi_sph.materials.open_grains`; the momentum equation's
+stress term, difference or symmetric form, in :mod:`taichi_sph.momentum`. The compliant base's
+dashpots and the energy account are still the solver's own.
 
 Particle mass, density and volume are read when the solver is built (as G, lambda and c_p are);
 where each is the same for every particle it is a compile-time constant of the sweeps
@@ -81,6 +82,7 @@ import taichi as ti
 
 from . import kernels
 from .dispersion import DispersionCorrection
+from .momentum import FORMS as MOMENTUM_FORMS, MomentumForm
 from .neighbours import VerletLists
 from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD, FLAG_ROLLER_X,
                         FLAG_ROLLER_Y, FLAG_STRESS_FREE)
@@ -124,7 +126,7 @@ class Solid2D:
         from .viscosity import PairViscosity          # the part that computes them
         self.visc = PairViscosity(self, self.av_alpha, self.av_beta, self.av_receding,
                                   self.lap_alpha)
-        if momentum not in ("symmetric", "difference"):
+        if momentum not in MOMENTUM_FORMS:
             from .errors import ConfigError
             raise ConfigError(f"momentum must be symmetric or difference, got {momentum!r}")
         self.momentum = momentum
@@ -227,7 +229,7 @@ class Solid2D:
         self.rstress = self.astress.r
         self.L = ti.Matrix.field(2, 2, float, shape=n)       # CSPM correction A_i^-1 (I for SPH)
         self.psi = ti.Vector.field(2, float, shape=n)        # eq. 3.7
-        self.P = ti.Matrix.field(2, 2, float, shape=n)       # V_i sigma_i L_i (symmetric form)
+        self.mom = MomentumForm(self, momentum)              # its P_i = V_i sigma_i L_i
         self.G.from_numpy(np.asarray(G, float).astype(ps.rho.to_numpy().dtype))
         self.lam.from_numpy(np.asarray(lam, float).astype(ps.rho.to_numpy().dtype))
         rho = ps.rho.to_numpy().astype(float)
@@ -576,38 +578,10 @@ class Solid2D:
                           [self.sigma[i][1, 0], self.sigma[i][1, 1]]])
 
     @ti.func
-    def stress_pair(self, i, j, dwk):
-        """Pair term of rho_i times the stress part of the acceleration.
-
-        difference (the paper's eq. 2.10 applied to sigma): sum_j V_j (sigma_j - sigma_i) L_i
-        grad_i W_ij. symmetric: sum_j V_j (sigma_i L_i + sigma_j L_j) grad_i W_ij
-        = sum_j P_j grad_i W_ij - sigma_i L_i psi_i (the i-part added by :meth:`stress_self`),
-        the operator that is exactly energy-dual to the CSPM strain rate
-        L_i sum_j V_j (v_j - v_i) (x) grad_i W_ij: the semi-discrete system then conserves energy
-        for any particle set and boundary, where the difference form has growing modes at
-        boundaries (a 2D lattice with free or roller edges blows up in a fraction of a second).
-        In the interior (full support, psi_i = 0) both forms coincide; the natural boundary
-        condition is traction-free.
-        """
-        f = ti.Vector.zero(float, 2)
-        if ti.static(self.momentum == "difference"):
-            f = self.vol_of(j) * ((self.s2(j) - self.s2(i)) @ (self.L[i] @ dwk))
-        else:
-            f = self.P[j] @ dwk
-        return f
-
-    @ti.func
-    def stress_self(self, i):
-        f = ti.Vector.zero(float, 2)
-        if ti.static(self.momentum == "symmetric"):
-            f = -(self.s2(i) @ (self.L[i] @ self.psi[i]))
-        return f
-
-    @ti.func
     def stress_force(self, i):
-        f = self.stress_self(i)
+        f = self.mom.own(i)
         for k in range(self.grid.count[i]):
-            f += self.stress_pair(i, self.grid.nbr[i, k], self.grid.dw[i, k])
+            f += self.mom.pair(i, self.grid.nbr[i, k], self.grid.dw[i, k])
         return f
 
     @ti.func
@@ -616,8 +590,7 @@ class Solid2D:
         artificial-stress tensor."""
         self.assign_boundary_stress(i)
         s2 = self.s2(i)
-        if ti.static(self.momentum == "symmetric"):
-            self.P[i] = self.vol_of(i) * (s2 @ self.L[i])
+        self.mom.finish(i, s2)
         if ti.static(self.art_stress > 0.0):
             self.astress.update(i, s2)
 
@@ -768,7 +741,7 @@ class Solid2D:
         ag = self.ground_acc(t)
         self.verlet.disp2[None] = 0.0
         for i in range(self.n_own):
-            f = self.stress_self(i)
+            f = self.mom.own(i)
             extra = ti.Vector.zero(float, 2)
             xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.rho_of(i)
             # dispersion correction: C(u) - div grad u, and its velocity twin
@@ -789,7 +762,7 @@ class Solid2D:
                     j = self.verlet.cand[i, k]
                     rk = xi - self.ps.x[j]
                     dwk = kernels.dw(rk, ti.sqrt(rk.norm_sqr()), self.h, 2)
-                f += self.stress_pair(i, j, dwk)
+                f += self.mom.pair(i, j, dwk)
                 # j = i adds nothing below (x_ii = 0, grad W_ii = 0); no branches in the sweep
                 if ti.static(self.lap_alpha > 0.0):
                     extra += self.visc.laplacian_pair(xi, vi, cpi, j, dwk)
@@ -891,7 +864,7 @@ class Solid2D:
         the stress and constant forces (div sigma / rho + g + f_eq), the dispersion
         correction's stiffness, and the numerical viscosities (Laplacian, Monaghan, the
         correction's grid-scale twin). The damping -c v and the frame's -a_g are left out."""
-        f = self.stress_self(i)
+        f = self.mom.own(i)
         visc = ti.Vector.zero(float, 2)
         xi, vi, cpi, rhoi = self.ps.x[i], self.ps.v[i], self.cp[i], self.rho_of(i)
         corr_u = ti.Vector.zero(float, 2)
@@ -900,7 +873,7 @@ class Solid2D:
         for k in range(self.grid.count[i]):
             j = self.grid.nbr[i, k]
             dwk = self.grid.dw[i, k]
-            f += self.stress_pair(i, j, dwk)
+            f += self.mom.pair(i, j, dwk)
             if ti.static(self.lap_alpha > 0.0):
                 visc += self.visc.laplacian_pair(xi, vi, cpi, j, dwk)
             if ti.static(self.av_alpha > 0.0):
@@ -1164,7 +1137,7 @@ class Solid2D:
         ps = self.ps
         fs = [ps.x, ps.v, ps.mass, ps.rho, ps.vol, ps.flags, ps.material, self.sigma,
               self.sigma0, self.G, self.lam, self.cp, self.acc, self.x0, self.eps_p, self.yielded,
-              self.rstress, self.L, self.psi, self.P, self.f_eq, self.pid]
+              self.rstress, self.L, self.psi, self.mom.P, self.f_eq, self.pid]
         if self.soft is not None:
             fs.append(self.eps_hat)
         if self.walls is not None:
@@ -1201,7 +1174,7 @@ class Solid2D:
         """The solver and the parts whose state a checkpoint keeps (see
         :mod:`taichi_sph.io.checkpoint`), by name; absent parts are None."""
         return dict(solver=self, grid=self.grid, ops=self.ops, ps=self.ps, verlet=self.verlet,
-                    disp=self.disp, grains=self.grains, soft=self.soft, ff=self.ff,
+                    mom=self.mom, disp=self.disp, grains=self.grains, soft=self.soft, ff=self.ff,
                     walls=self.walls)
 
     def particle_array(self, field) -> np.ndarray:
