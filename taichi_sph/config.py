@@ -354,10 +354,12 @@ class SlopeConfig(_Config):
     ``face_angle`` deg rising ``slope_height`` m to the crest, plateau to x = length.
     vs_slope, vs_foundation [m/s]; density [kg/m^3]; nu; cohesion, phi [Pa, deg] before yield;
     cohesion_residual, phi_residual: the residual strength; dilation: the dilation angle psi
-    [deg] of the plastic flow (None, the paper's: associated, psi = phi at peak and
-    phi_residual at residual strength; 0: no plastic volume change); dilation_residual: the
-    dilation angle at the residual strength where it differs (None: as ``dilation`` says; 0: a
-    softened soil flows at constant volume, as at its critical state); softening: how the
+    [deg] of the plastic flow at peak strength (None, the paper's: associated, psi = phi;
+    0: no plastic volume change); dilation_residual: the dilation angle at the residual
+    strength, to which it softens with the strength (None, the default: the law's own, 0 for
+    the regularised law -- its residual state is the soil's critical state, which flows at
+    constant volume -- and the paper's associated psi = phi_residual for ``paper``; see
+    :meth:`residual_dilation` and docs/numerics.md "The flow rule"); softening: how the
     strength goes
     from peak to residual: ``nonlocal`` (the default: the regularised law of
     :mod:`taichi_sph.materials.softening`, linear in the over-nonlocal equivalent plastic strain
@@ -445,6 +447,14 @@ class SlopeConfig(_Config):
     renderer: str = "pyvista"
     render: bool = True
 
+    def residual_dilation(self) -> float | None:
+        """The dilation angle at the residual strength [deg] the material takes (None:
+        associated): ``dilation_residual`` where given, else 0 with the regularised law and
+        the peak's rule (associated unless ``dilation``) with the paper's."""
+        if self.dilation_residual is not None:
+            return float(self.dilation_residual)
+        return 0.0 if self.softening == "nonlocal" else self.dilation
+
     def __post_init__(self):
         _choice("method", self.method, METHODS)
         _positive("dp", self.dp)
@@ -461,15 +471,16 @@ class SlopeConfig(_Config):
             _in_range(name, getattr(self, name), 0.0, 89.0)
         if self.dilation is not None:
             _in_range("dilation", self.dilation, 0.0, 89.0)
-            phi_min = min(self.phi, self.phi_residual) if self.softening != "none" else self.phi
-            if self.dilation > phi_min:
+            if self.dilation > self.phi:
                 raise ConfigError(f"dilation={self.dilation} must not exceed the friction angle "
-                                  f"({phi_min} deg)")
+                                  f"({self.phi} deg)")
         if self.dilation_residual is not None:
             _in_range("dilation_residual", self.dilation_residual, 0.0, 89.0)
-            if self.dilation_residual > self.phi_residual:
-                raise ConfigError(f"dilation_residual={self.dilation_residual} must not exceed "
-                                  f"phi_residual ({self.phi_residual} deg)")
+        psi_r = self.residual_dilation()
+        if self.softening != "none" and psi_r is not None and psi_r > self.phi_residual:
+            what = "dilation_residual" if self.dilation_residual is not None else "dilation"
+            raise ConfigError(f"{what}={psi_r} must not exceed the residual friction angle "
+                              f"phi_residual ({self.phi_residual} deg)")
         _in_range("cfl", self.cfl, 0.0, 1.0, lo_open=True)
         _positive("capture_eps", self.capture_eps)
         _optional_positive("pga", self.pga)

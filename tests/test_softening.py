@@ -209,6 +209,21 @@ def test_given_psi_residual_0_when_update_soft_then_associated_at_peak_and_no_di
         MohrCoulomb(C_P, PHI_P, c_residual=C_R, phi_residual_deg=PHI_R, psi_residual_deg=12.0)
 
 
+def test_given_the_slope_defaults_then_the_regularised_law_softens_the_dilation_to_0(ti64):
+    """The main job's material: associated at the peak, no dilation at the residual strength
+    (the regularised law's own residual dilation); the paper's law keeps the paper's associated
+    flow; a given dilation_residual is taken as given."""
+    import types
+    from taichi_sph.config import SlopeConfig
+    from taichi_sph.scenes.slope_collapse import slope_material
+    grid = types.SimpleNamespace(lo=np.zeros(2), hi=np.array([45.0, 18.0]))
+    for kw, psi, psi_r in (({}, 20.0, 0.0), ({"softening": "paper"}, 20.0, 10.0),
+                           ({"dilation_residual": 5.0}, 20.0, 5.0),
+                           ({"dilation": 0.0, "softening": "paper"}, 0.0, 0.0)):
+        mat, _ = slope_material(SlopeConfig(**kw), grid)
+        assert (mat.psi_deg, mat.psi_residual_deg) == (psi, psi_r), kw
+
+
 # ----------------------------------------------------------------------------------------------
 # 2. the averaging operator
 # ----------------------------------------------------------------------------------------------

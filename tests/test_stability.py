@@ -100,7 +100,9 @@ def test_given_an_f_bracket_where_the_slope_already_fails_then_fos_exits_2_namin
 @pytest.mark.parametrize("args,needles", [
     (("--softening-length", "-1"), ("softening_length", "positive")),
     (("--softening", "exponential"), ("softening", "nonlocal, paper, none")),
-    (("--dilation", "15"), ("dilation=15.0", "friction angle (10.0 deg)")),
+    (("--dilation", "25"), ("dilation=25.0", "friction angle (20.0 deg)")),
+    (("--dilation", "15", "--softening", "paper"), ("dilation=15.0", "phi_residual (10.0 deg)")),
+    (("--dilation-residual", "12"), ("dilation_residual=12.0", "phi_residual (10.0 deg)")),
     (("--dilation", "-1"), ("dilation",)),
 ])
 def test_given_a_bad_softening_option_then_the_slope_exits_2_naming_it(tmp_path, args, needles):

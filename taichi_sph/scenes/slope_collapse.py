@@ -175,7 +175,7 @@ def slope_material(cfg: SlopeConfig, grid):
         return MohrCoulomb(cfg.cohesion, cfg.phi, psi_deg=cfg.dilation,
                            decomposition="plane_strain"), None
     material = MohrCoulomb(cfg.cohesion, cfg.phi, psi_deg=cfg.dilation,
-                           psi_residual_deg=cfg.dilation_residual,
+                           psi_residual_deg=cfg.residual_dilation(),
                            c_residual=cfg.cohesion_residual,
                            phi_residual_deg=cfg.phi_residual, decomposition="plane_strain")
     if cfg.softening == "paper" or not material.softening:
@@ -544,8 +544,9 @@ HELP = {
     "cohesion_residual": "residual cohesion [Pa]", "phi_residual": "residual friction angle [deg]",
     "dilation": "dilation angle [deg] (default: associated, psi = phi; 0: no plastic volume "
                 "change)",
-    "dilation_residual": "dilation angle at the residual strength [deg] (default: as "
-                         "--dilation; 0: constant-volume flow once softened)",
+    "dilation_residual": "dilation angle at the residual strength [deg] (default: 0 with the "
+                         "regularised law, its residual state being the critical state; the "
+                         "paper's associated flow with --softening paper)",
     "softening": "nonlocal (regularised, with the length --softening-length; the default), "
                  "paper (residual on the first yield) or none",
     "softening_length": "the nonlocal law's material length ell [m]",
