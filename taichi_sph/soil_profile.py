@@ -37,6 +37,7 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+import sys
 import re
 import tomllib
 from collections.abc import Mapping
@@ -88,6 +89,12 @@ def _check_real(value, where: str, *, lo=None, hi=None, lo_open=True, hi_open=Tr
         v = math.inf
     if not math.isfinite(v):
         raise ConfigError(f"{where} must be finite, got {_show(value)}")
+    if lo == 0.0 and lo_open and 0.0 < v < sys.float_info.min:
+        # a positive quantity given as a subnormal number is no physical value, and arithmetic
+        # on it loses its precision (a depth tolerance of 1e-9 H underflows), so the profile's
+        # own checks would not hold
+        raise ConfigError(f"{where} must be at least {sys.float_info.min:.3g}, got "
+                          f"{_show(value)}")
     if lo is not None and (v <= lo if lo_open else v < lo):
         raise ConfigError(f"{where} must be {'>' if lo_open else '>='} {lo:g}, got {_show(value)}")
     if hi is not None and (v >= hi if hi_open else v > hi):

@@ -300,3 +300,11 @@ def test_given_random_valid_layers_when_built_then_they_round_trip_and_index_con
     # f0 from the travel time
     assert p.fundamental_frequency_estimate() == pytest.approx(
         1.0 / (4.0 * sum(d["thickness"] / d["vs"] for d in layers)))
+
+
+def test_given_a_subnormal_layer_thickness_then_it_is_refused_naming_it():
+    """A value below the smallest normal float (here the fuzzing's find) is no physical value;
+    it is refused where it is read, not left to break the profile's depth checks."""
+    d = {"layers": [{"thickness": 2.225073858507e-311, "vs": 200.0, "density": 1900.0}]}
+    with pytest.raises(ConfigError, match=r"fuzz: layers\[1\]\.thickness must be at least 2.23e-308"):
+        profile_from_dict(d, source="fuzz")
