@@ -190,6 +190,34 @@ def test_given_quick_slope_resolution_then_the_table_has_each_variant_and_its_me
     for r in rows:
         assert float(r["u_end"]) >= 0 and float(r["displaced_area_m2"]) >= 0
         assert float(r["t_end_s"]) == pytest.approx(1.0, abs=0.26)
+        assert np.isfinite([float(r[k]) for k in ("patch_u_end", "mass_shift_m", "front_m")]).all()
+    fin = np.load(tmp_path / "final_default_dp2.npz")
+    assert fin["x"].shape == fin["u"].shape and len(fin["t"]) == len(fin["crest_disp"])
+
+
+def test_given_a_slid_block_then_the_patch_centroid_and_front_measures_follow_it():
+    """slope_resolution.measure on a made-up final state: four particles near the crest move by
+    (-2, -1) m, one far one by (-0.1, 0) and the rest not at all. The crest patch (within 1 m)
+    and the displaced mass's centroid both moved sqrt(5) m; the front is how far the moved
+    particles' 1st-percentile x lies beyond the toe (downslope is -x)."""
+    import types
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from slope_resolution import measure
+    cfg = types.SimpleNamespace(foundation_height=6.0, slope_height=12.0, dp=0.5, toe_x=14.0)
+    x0 = np.array([[20.0, 18.0], [20.5, 18.0], [20.0, 17.5], [20.5, 17.5], [40.0, 18.0],
+                   [30.0, 3.0], [5.0, 3.0]])
+    u = np.zeros_like(x0)
+    u[:4] = [-2.0, -1.0]
+    u[4] = [-0.1, 0.0]
+    t = np.array([0.0, 1.0])
+    res = dict(hist=dict(t=t, crest_disp=np.array([[0.0, 0.0], [-2.0, -1.0]])),
+               final=dict(x=x0 + u, displacement=u), crest=0)
+    m = measure(res, cfg)
+    assert m["patch_u_end"] == pytest.approx(np.sqrt(5.0))
+    assert m["mass_shift_m"] == pytest.approx(np.sqrt(5.0))
+    assert m["displaced_area_m2"] == pytest.approx(4 * 0.25)
+    front = cfg.toe_x - np.quantile((x0 + u)[:4, 0], 0.01)
+    assert m["front_m"] == pytest.approx(front) and m["front_m"] < 0   # still above the toe
 
 
 def test_given_a_column_that_slipped_above_a_depth_then_the_slip_surface_is_found_there():
