@@ -82,7 +82,7 @@ import taichi as ti
 
 from . import kernels
 from .dispersion import DispersionCorrection
-from .momentum import FORMS as MOMENTUM_FORMS, MomentumForm
+from .momentum import MomentumForm
 from .neighbours import VerletLists
 from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD, FLAG_ROLLER_X,
                         FLAG_ROLLER_Y, FLAG_STRESS_FREE)
@@ -126,10 +126,7 @@ class Solid2D:
         from .viscosity import PairViscosity          # the part that computes them
         self.visc = PairViscosity(self, self.av_alpha, self.av_beta, self.av_receding,
                                   self.lap_alpha)
-        if momentum not in MOMENTUM_FORMS:
-            from .errors import ConfigError
-            raise ConfigError(f"momentum must be symmetric or difference, got {momentum!r}")
-        self.momentum = momentum
+        self.momentum = momentum                      # checked by its part (MomentumForm)
         self.f_eq = ti.Vector.field(2, float, shape=ps.n)   # constant at-rest boundary tractions / m
         self.sigma0 = ti.Matrix.field(3, 3, float, shape=ps.n)  # initial stress (held components)
         # compliant base (compile-time): (Z_s, Z_p) = rho_b (V_s,b, V_p,b) [Pa s/m] of the
@@ -144,6 +141,7 @@ class Solid2D:
         # (dash_b [m], per component), its base column (dash_col, -1 outside the zone) and the
         # columns' sums of one step (see _setup_base_share and assign_boundary_stress)
         self.base_share = self.dashpot and momentum == "symmetric"
+        self.base_share_rows = None     # the shares' profile, found when the base is released
         if self.base_share:
             self.dash_b = ti.Vector.field(2, float, shape=ps.n)
             self.dash_col = ti.field(ti.i32, shape=ps.n)
@@ -202,6 +200,7 @@ class Solid2D:
                 raise ConfigError("open_packing and the nonlocal softening law cannot be combined")
         # energy accounting (compile-time, off unless asked for): see energy()
         self.energy_on = bool(energy)
+        self.e_start = None             # the account's starting values (energy_reset)
         if self.energy_on:
             from .errors import ConfigError
             why = ("free-field sides (their work is not accounted)" if self.has_ff else
@@ -226,7 +225,6 @@ class Solid2D:
         self.eps_hat = ti.field(float, shape=n if softening is not None else 1)
         from .art_stress import ArtificialStress       # the part (its R_i field)
         self.astress = ArtificialStress(self, self.art_stress)
-        self.rstress = self.astress.r
         self.L = ti.Matrix.field(2, 2, float, shape=n)       # CSPM correction A_i^-1 (I for SPH)
         self.psi = ti.Vector.field(2, float, shape=n)        # eq. 3.7
         self.mom = MomentumForm(self, momentum)              # its P_i = V_i sigma_i L_i
@@ -234,16 +232,10 @@ class Solid2D:
         self.lam.from_numpy(np.asarray(lam, float).astype(ps.rho.to_numpy().dtype))
         rho = ps.rho.to_numpy().astype(float)
         self.cp.from_numpy(np.sqrt((np.asarray(lam) + 2 * np.asarray(G)) / rho).astype(rho.dtype))
-        # parts (taichi_sph.probes): the input record and the probes; their fields stay
-        # reachable under the solver's names too (the checkpoint gathers them there)
+        # parts (taichi_sph.probes): the input record and the probes
         from .probes import Excitation, Probes
         self.excitation = Excitation(motion_acc, motion_dt, rho.dtype)
-        self.motion, self.input_scale = self.excitation.motion, self.excitation.scale
-        self.n_motion, self.motion_dt = self.excitation.n, self.excitation.dt
         self.probes = Probes(probes, record_every, n_records)
-        self.probe_names, self.n_probes = self.probes.names, self.probes.n
-        self.probe_idx, self.rec_v, self.rec_a = self.probes.idx, self.probes.rec_v, self.probes.rec_a
-        self.record_every, self.n_records = self.probes.record_every, self.probes.n_records
         self.step_count = 0
         self.t = 0.0
         self.recording = True
@@ -282,15 +274,12 @@ class Solid2D:
 
     # ------------------------------------------------------------------ set-up
     def _setup_ghosts(self, ghosts):
-        """Image (ghost) particles: the mirror-images part (:mod:`taichi_sph.mirror`); its
-        fields stay reachable under the solver's names too (the checkpoint gathers them
-        there). Fixed particles only."""
+        """Image (ghost) particles: the mirror-images part (:mod:`taichi_sph.mirror`). Fixed
+        particles only."""
         from .mirror import MirrorImages
         self.mirror = MirrorImages(self, ghosts)
         self.n_ghost = self.mirror.n
         self.n_own = self.n - self.n_ghost
-        self.g_src, self.g_vsign = self.mirror.src, self.mirror.vsign
-        self.g_ssign, self.g_refl = self.mirror.ssign, self.mirror.refl
 
     def _setup_dispersion(self, beta, hyper, gate=True):
         """The compact-stencil dispersion correction and its grid-scale viscosity (fixed
@@ -1059,7 +1048,7 @@ class Solid2D:
         d["v_frame"] = float(self.e_vg[None])
         d["E"] = d["KE"] + d["E_strain"] + d["E_corr"]
         d["D"] = d["D_damp"] + d["D_visc"] + d["D_plastic"]
-        e0 = getattr(self, "e_start", None)
+        e0 = self.e_start
         if e0 is not None:
             dE = d["E"] - e0["E"]
             d["dE"] = dE
@@ -1120,11 +1109,12 @@ class Solid2D:
         if self.n_ghost:
             self.mirror.copy_stress()
         self.step_count += 1
-        rec = self.recording and self.step_count % self.record_every == 0 and \
-            self.step_count // self.record_every < self.n_records
+        every = self.probes.record_every
+        rec = self.recording and self.step_count % every == 0 and \
+            self.step_count // every < self.probes.n_records
         if self.energy_on:
             self._energy_pre()
-        d2 = self._pass2(self.t, dt, int(rec), self.step_count // self.record_every if rec else 0)
+        d2 = self._pass2(self.t, dt, int(rec), self.step_count // every if rec else 0)
         if self.n_ghost:
             self.mirror.copy_velocity()
         if self.energy_on:
@@ -1137,7 +1127,7 @@ class Solid2D:
         ps = self.ps
         fs = [ps.x, ps.v, ps.mass, ps.rho, ps.vol, ps.flags, ps.material, self.sigma,
               self.sigma0, self.G, self.lam, self.cp, self.acc, self.x0, self.eps_p, self.yielded,
-              self.rstress, self.L, self.psi, self.mom.P, self.f_eq, self.pid]
+              self.astress.r, self.L, self.psi, self.mom.P, self.f_eq, self.pid]
         if self.soft is not None:
             fs.append(self.eps_hat)
         if self.walls is not None:
@@ -1174,7 +1164,8 @@ class Solid2D:
         """The solver and the parts whose state a checkpoint keeps (see
         :mod:`taichi_sph.io.checkpoint`), by name; absent parts are None."""
         return dict(solver=self, grid=self.grid, ops=self.ops, ps=self.ps, verlet=self.verlet,
-                    mom=self.mom, disp=self.disp, grains=self.grains, soft=self.soft, ff=self.ff,
+                    excitation=self.excitation, probes=self.probes, mirror=self.mirror,
+                    astress=self.astress, mom=self.mom, disp=self.disp, grains=self.grains, soft=self.soft, ff=self.ff,
                     walls=self.walls)
 
     def particle_array(self, field) -> np.ndarray:

@@ -162,3 +162,21 @@ def test_given_a_model_run_stopped_then_resumed_then_it_ends_bitwise(tmp_path, m
     model_2d.run(m, RunOptions(out=str(tmp_path / "b"), progress=False), resume=h5, **over)
     _same_run(read_run(tmp_path / "a" / "cut_slope.h5"), read_run(h5))
     assert os.path.exists(tmp_path / "b" / "summary.json")
+
+
+def test_given_a_checkpoint_entry_the_solver_lacks_then_restoring_it_is_refused_naming_it():
+    """A checkpoint's state goes back only into state the objects have: an entry they lack
+    (written by code whose parts kept it elsewhere) is an error naming it, not an attribute set
+    beside the real one; an attribute that exists but is None (the particle order before any
+    sort) is restored."""
+    import types
+
+    from taichi_sph.errors import TaichiSPHError
+    from taichi_sph.io.checkpoint import scatter
+    objs = {"solver": types.SimpleNamespace(_order=None, t=0.0)}
+    scatter(objs, {"solver._order": np.arange(3)}, {"solver.t": 1.5})
+    assert list(objs["solver"]._order) == [0, 1, 2] and objs["solver"].t == 1.5
+    with pytest.raises(TaichiSPHError, match="'solver.P' is no part of this solver's state"):
+        scatter(objs, {"solver.P": np.zeros((3, 2, 2))}, {})
+    with pytest.raises(TaichiSPHError, match="'solver._need_bin' is no part"):
+        scatter(objs, {}, {"solver._need_bin": True})

@@ -400,7 +400,7 @@ def test_given_cell_order_sorting_then_the_run_matches_the_unsorted_one(ti64):
         s.t = 3.0                      # strong shaking
         for _ in range(60):
             s.step(dt)
-        out.append((s.snapshot(), s.rec_v.to_numpy().copy(), s.n_sorts))
+        out.append((s.snapshot(), s.probes.rec_v.to_numpy().copy(), s.n_sorts))
         moved = (s.pid.to_numpy() != np.arange(s.n)).mean()
     (a, va, na), (b, vb, nb) = out
     assert na == 0 and nb == 8

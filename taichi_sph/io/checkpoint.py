@@ -59,7 +59,8 @@ def scatter(objs: dict, arrays: dict, scalars: dict):
         sub = None
         if attr.endswith("]") and "[" in attr:
             attr, sub = attr[:-1].split("[", 1)
-        target = getattr(obj, attr, None)
+        _known(obj, attr, key)
+        target = getattr(obj, attr)
         if sub is not None:
             target = target[sub]
         if isinstance(target, Field):
@@ -71,7 +72,19 @@ def scatter(objs: dict, arrays: dict, scalars: dict):
             setattr(obj, attr, a if a.ndim else a[()])
     for key, v in scalars.items():
         oname, attr = key.split(".", 1)
+        if objs.get(oname) is None:
+            raise TaichiSPHError(f"checkpoint: no object {oname!r} to restore {key!r} into")
+        _known(objs[oname], attr, key)
         setattr(objs[oname], attr, v)
+
+
+def _known(obj, attr, key):
+    """A checkpoint's entry must name state the object has: one it lacks (a checkpoint of code
+    whose parts held their state elsewhere) would be set beside the state it was meant for,
+    and the run would go on from a half-restored state."""
+    if not hasattr(obj, attr):
+        raise TaichiSPHError(f"checkpoint: {key!r} is no part of this solver's state (a "
+                             f"checkpoint written by another version of the code?)")
 
 
 def write(f: h5py.File, arrays: dict, scalars: dict, meta: dict):

@@ -571,8 +571,7 @@ def parser():
 
 
 def _main(argv=None):
-    from ..runner import config_from_args
-    from ..runner import add_restart_args, restart_options, resumed_config
+    from ..runner import add_restart_args, config_from_args, restart_options, resumed_config
     p = parser()
     add_restart_args(p)
     cfg, opts, a = config_from_args(p, argv, Ground2DConfig, ignore=("checkpoint_every", "resume"))
