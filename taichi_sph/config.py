@@ -248,7 +248,7 @@ class Ground2DConfig(_Config):
     its layers (top down) replace height, vs, density and nu, its ``[base]`` is rigid or
     elastic; input: ``within`` (the motion is the base's own: a rigid base) or ``outcrop``
     (the motion of a rock outcrop, entering through the Lysmer-Kuhlemeyer dashpots of the
-    profile's elastic base; see ``solid2d.Solid2D.assign_boundary_stress``).
+    profile's elastic base; see ``taichi_sph.compliant_base``).
     sides (with boundary ``paper``): ``roller`` (the side columns' vertical velocity held, the
     paper's choice) or ``free-field`` (each side column coupled to a 1D free-field column of the
     same layers on the same base, ``taichi_sph.free_field``). With boundary ``paper`` the run

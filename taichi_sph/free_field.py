@@ -21,7 +21,7 @@ free-field traction and dashpots (Zienkiewicz et al. 1989; Itasca's free-field b
 per unit length of the side, n_x = -1 on the left and +1 on the right, Z = rho V of the side
 particle's material, applied as an external force t dp / (rho dp^2) on the particle and
 integrated semi-implicitly (the section's symmetric form takes no traction from assigned stress;
-see :meth:`taichi_sph.solid2d.Solid2D.assign_boundary_stress`). The at-rest part is the reaction
+see :mod:`taichi_sph.compliant_base`). The at-rest part is the reaction
 that held the side particle when it was a roller (``Solid2D.release_sides``). Waves leaving the
 section are absorbed by the dashpots; the far field moves as the column does, so a laterally
 uniform section stays uniform up to its sides.

@@ -319,3 +319,38 @@ class VerletLists:
         """``d2``: the largest squared move since the binning (from :meth:`moved`)."""
         # a pair within 2h now was within 2h + skin at the binning if nobody moved skin/2
         self.need_bin = d2 >= (0.45 * self.skin) ** 2
+
+
+class CellOrder:
+    """Memory locality of a moving body over a :class:`NeighbourGrid`: every ``every`` steps
+    (0: never) the particles are permuted into the grid's cell order, so that a particle's
+    neighbours sit near it in memory (they drift apart as a body deforms). ``pid[slot]`` is the
+    particle in a slot (permuted with the other fields), ``order`` = argsort(pid) maps the slots
+    back (None while unsorted), so everything handed out can stay in the original order."""
+
+    def __init__(self, grid: NeighbourGrid, n: int, every: int = 0):
+        self.grid = grid
+        self.every = int(every)
+        self.pid = ti.field(ti.i32, shape=n)
+        self.pid.from_numpy(np.arange(n, dtype=np.int32))
+        self.order = None
+        self.n_sorts = 0
+
+    def due(self, step_count: int) -> bool:
+        """Whether the step after ``step_count`` steps starts with a sort."""
+        return bool(self.every and step_count and step_count % self.every == 0)
+
+    def permute(self, x, fields) -> np.ndarray:
+        """Bin the grid at ``x`` and permute every field of ``fields`` (``pid`` among them) into
+        its cell order; returns the new ``order``."""
+        self.grid.build(x)
+        perm = self.grid.sorted_idx.to_numpy()
+        for f in fields:
+            f.from_numpy(f.to_numpy()[perm])
+        self.order = np.argsort(self.pid.to_numpy())
+        self.n_sorts += 1
+        return self.order
+
+    def original(self, a: np.ndarray) -> np.ndarray:
+        """A per-slot array in the original particle order."""
+        return a if self.order is None else a[self.order]

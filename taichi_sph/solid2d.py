@@ -32,7 +32,7 @@ pass 2:
      [+ artificial stress] [+ the compact-stencil dispersion correction and its grid-scale
      viscosity, fixed particles only: see :meth:`Solid2D._setup_dispersion`], in one sweep;
      then v += dt a with the constraints (fixed: v = 0, moving with the base; rollers;
-     [compliant base] the half-space's dashpots, see :meth:`Solid2D.assign_boundary_stress`;
+     [compliant base] the half-space's dashpots, see :mod:`taichi_sph.compliant_base`;
      [free-field sides] the side columns' traction and dashpots, ``taichi_sph.free_field``),
      [fixed particles] u += dt v (their displacement), and [lagrangian] x += dt v; [softening]
      each particle's plastic strain spread to the nonlocal grid at its new position (serial).
@@ -129,26 +129,11 @@ class Solid2D:
         self.momentum = momentum                      # checked by its part (MomentumForm)
         self.f_eq = ti.Vector.field(2, float, shape=ps.n)   # constant at-rest boundary tractions / m
         self.sigma0 = ti.Matrix.field(3, 3, float, shape=ps.n)  # initial stress (held components)
-        # compliant base (compile-time): (Z_s, Z_p) = rho_b (V_s,b, V_p,b) [Pa s/m] of the
-        # half-space under the particles flagged FLAG_DASHPOT (see assign_boundary_stress)
-        self.dashpot = base_dashpot is not None
-        self.Zs, self.Zp = (float(base_dashpot[0]), float(base_dashpot[1])) if self.dashpot \
-            else (0.0, 0.0)
-        if self.dashpot and not (self.Zs > 0.0 and self.Zp > 0.0):
-            from .errors import ConfigError
-            raise ConfigError(f"base_dashpot impedances must be > 0, got {base_dashpot!r}")
-        # the symmetric form's dashpots: each base-zone particle's share of the interface
-        # (dash_b [m], per component), its base column (dash_col, -1 outside the zone) and the
-        # columns' sums of one step (see _setup_base_share and assign_boundary_stress)
-        self.base_share = self.dashpot and momentum == "symmetric"
-        self.base_share_rows = None     # the shares' profile, found when the base is released
-        if self.base_share:
-            self.dash_b = ti.Vector.field(2, float, shape=ps.n)
-            self.dash_col = ti.field(ti.i32, shape=ps.n)
-            self.col_v = ti.Vector.field(2, float, shape=ps.n)
-            self.col_w = ti.Vector.field(2, float, shape=ps.n)
-            self.n_col = ti.field(ti.i32, shape=())
-            self.dash_col.fill(-1)
+        # compliant base (a part, compile-time): the half-space's dashpots under the particles
+        # flagged FLAG_DASHPOT, (Z_s, Z_p) = rho_b (V_s,b, V_p,b) [Pa s/m]
+        from .compliant_base import CompliantBase
+        self.base = CompliantBase(self, base_dashpot, momentum)
+        self.dashpot = self.base.on
         # free-field sides (compile-time): a taichi_sph.free_field.FreeField, coupled to the
         # particles flagged FLAG_FREEFIELD (see release_sides)
         self.ff = free_field
@@ -240,12 +225,10 @@ class Solid2D:
         self.t = 0.0
         self.recording = True
         # memory locality: every sort_every steps (0 = never, lagrangian only) the particles are
-        # permuted into the grid's cell order; pid[slot] is the particle in a slot, and
-        # everything handed out (snapshot, particle_array, probes) is in the original order
-        self.sort_every = int(sort_every) if lagrangian else 0
-        self.pid = ti.field(ti.i32, shape=n)
-        self.pid.from_numpy(np.arange(n, dtype=np.int32))
-        self._order = None                  # argsort(pid), None while unsorted
+        # permuted into the grid's cell order (the neighbour module's part); everything handed
+        # out (snapshot, particle_array, probes) is in the original order
+        from .neighbours import CellOrder
+        self.cells = CellOrder(self.grid, n, int(sort_every) if lagrangian else 0)
         # rigid walls of fixed particles (a part, see taichi_sph.walls): their stress mirrored
         # from the material and the contact, each step between the stress update and the
         # momentum equation, so the forces see them
@@ -253,7 +236,6 @@ class Solid2D:
         if walls is not None:
             from .walls import WallContact
             self.walls = WallContact(self, **walls)
-        self.n_sorts = 0
         # Verlet candidates (lagrangian): the grid is binned and every particle's candidates
         # within 2h + skin listed only when some particle has moved skin/2 since the last
         # binning; every step the neighbours within 2h, their kernels and the CSPM matrices are
@@ -308,119 +290,13 @@ class Solid2D:
 
     def release_base(self):
         """Turn the fixed particles into the compliant base's dashpot particles (a solver built
-        with ``base_dashpot``), their at-rest traction sigma0 the stress they carry now: a
-        structure settled on a rigid base keeps its equilibrium, and from here the base
-        radiates and the input enters as outcrop motion."""
-        if not self.dashpot:
-            from .errors import ConfigError
-            raise ConfigError("release_base needs a solver built with base_dashpot=(Zs, Zp)")
-        self._release_base()
-        self.hold_base()
-
-    @ti.kernel
-    def _release_base(self):
-        for i in range(self.n_own):
-            fl = self.ps.flags[i]
-            if fl & FLAG_FIXED:
-                self.ps.flags[i] = (fl & ~FLAG_FIXED) | FLAG_DASHPOT
-                self.sigma0[i] = self.sigma[i]
+        with ``base_dashpot``; see :meth:`taichi_sph.compliant_base.CompliantBase.release`)."""
+        self.base.release()
 
     def hold_base(self):
-        """With the symmetric form: the at-rest traction of each dashpot particle, the constant
-        force that holds it at rest under the current stress and gravity (the reaction a rigid
-        base gives it). The difference form carries it in sigma0 instead; nothing to do."""
-        if self.dashpot and self.momentum == "symmetric":
-            self._static_pass()
-            self._hold_base()
-            self._setup_base_share()
-
-    def _setup_base_share(self):
-        """The symmetric form's discrete interface measure: the force its stress sum puts on
-        each particle under a uniform unit stress (sigma_xy = 1 for x, sigma_yy = 1 for y) is
-        that particle's share b_i [m] of the base's traction, by the energy-dual argument (the
-        internal forces' work under a uniform stress is the boundary traction's). It is not
-        the base row's alone: with CSPM at kh 2.5 a dp-wide column carries 1.413 / -0.329 /
-        -0.080 / -0.004 dp on its lowest four rows, with SPH 0.917 / 0.084 dp on two (each
-        column's shares add up to dp). The dashpots act on the interface velocity this measure
-        defines, v_s = sum_col b_i v_i / dp, and their traction reaches each particle as b_i t
-        (see assign_boundary_stress). The shares are a property of the lattice and the
-        operator at a straight base, taken from the base column furthest from the sides (a
-        side's rollers change the uniform-stress forces near it; images carry the uniform
-        stress) and given to every column."""
-        from .errors import ConfigError
-        n, dp = self.n_own, self.dp
-        sig_keep, sig0_keep = self.sigma.to_numpy(), self.sigma0.to_numpy()
-        x = self.ps.x.to_numpy()[:n].astype(float)
-        flags = self.ps.flags.to_numpy()[:n]
-        vol = self.ps.vol.to_numpy()[:n].astype(float)
-        base = (flags & FLAG_DASHPOT) != 0
-        y0 = x[base, 1].min()
-        x_base = np.sort(x[base, 0])
-        x_mid = x_base[np.argmin(np.abs(x_base - 0.5 * (x_base[0] + x_base[-1])))]
-        row = np.rint((x[:, 1] - y0) / dp).astype(int)
-        col = np.rint((x[:, 0] - x_base[0]) / dp).astype(int)
-        # (by lattice index: a Lagrangian body has moved a little while it settled)
-        mid = col == int(np.rint((x_mid - x_base[0]) / dp))
-        rows = int(np.ceil(self.grid.support / dp)) + 1
-        f = np.zeros((n, 2))
-        share = np.zeros((rows, 2))
-        for c, (a, b) in enumerate(((0, 1), (1, 1))):
-            unit = np.zeros_like(sig_keep)
-            unit[:, a, b] = unit[:, b, a] = 1.0
-            self.sigma.from_numpy(unit)
-            self.sigma0.from_numpy(unit)      # mirror images then carry it too
-            self._static_pass()
-            self._forces_now(f)
-            for r in range(rows):
-                k = np.nonzero(mid & (row == r))[0]
-                share[r, c] = f[k[0], c] * vol[k[0]] if len(k) else 0.0
-        self.sigma.from_numpy(sig_keep)
-        self.sigma0.from_numpy(sig0_keep)
-        self._static_pass()
-        total = share.sum(axis=0)
-        if not np.allclose(total, dp, rtol=1e-2):
-            raise ConfigError(f"the compliant base: the base column at x = {x_mid:g} m carries "
-                              f"{total[0] / dp:.4f} / {total[1] / dp:.4f} of its interface "
-                              f"(x / y, 1 expected): the body must be at least "
-                              f"{2 * rows * dp:g} m deep and wide there")
-        zone = (row >= 0) & (row < rows) & (col >= 0) & (col <= col[base].max()) & \
-            np.any(np.abs(share[np.clip(row, 0, rows - 1)]) > 0.0, axis=1)
-        b = np.zeros((self.ps.n, 2))
-        b[:n][zone] = share[row[zone]]
-        dcol = np.full(self.ps.n, -1, np.int32)
-        dcol[:n][zone] = col[zone]
-        self.dash_b.from_numpy(b.astype(sig_keep.dtype))
-        self.dash_col.from_numpy(dcol)
-        self.n_col[None] = int(col[base].max()) + 1
-        self.base_share_rows = share / dp
-
-    @ti.kernel
-    def _forces_now(self, out: ti.types.ndarray()):
-        for i in range(self.n_own):
-            f = self.stress_force(i)
-            out[i, 0] = f[0]
-            out[i, 1] = f[1]
-
-    @ti.func
-    def base_velocity(self, c, dt):
-        """Base column c's interface velocity at the end of the step (relative to the frame):
-        v_s = col_v / dp from the column's velocities before the dashpots, each particle then
-        moved by dt b_i t / m_i with t = -Z v_s(new), so v_s(new) = v_s / (1 + dt Z sum b_i^2 /
-        (m_i dp))."""
-        Z = ti.Vector([self.Zs, self.Zp])
-        return self.col_v[c] / self.dp / (1.0 + dt * Z * self.col_w[c] / self.dp)
-
-    @ti.func
-    def base_traction(self, c, dt):
-        """The symmetric form's dashpot traction on base column c (implicit): -Z v_s(new)."""
-        return -ti.Vector([self.Zs, self.Zp]) * self.base_velocity(c, dt)
-
-    @ti.kernel
-    def _hold_base(self):
-        for i in range(self.n_own):
-            if self.ps.flags[i] & FLAG_DASHPOT:
-                self.f_eq[i] = -(self.stress_force(i) / self.rho_of(i) +
-                                 ti.Vector([0.0, -self.gravity]))
+        """The symmetric form's at-rest base traction and interface shares (see
+        :meth:`taichi_sph.compliant_base.CompliantBase.hold`)."""
+        self.base.hold()
 
     @ti.kernel
     def remember_x0(self):
@@ -460,45 +336,10 @@ class Solid2D:
     @ti.func
     def assign_boundary_stress(self, i):
         """Stress-free boundary values assigned explicitly (the paper's treatment); on a
-        compliant base, the half-space's traction (Lysmer-Kuhlemeyer dashpots).
-
-        The compliant base: the particles flagged FLAG_DASHPOT form the bottom row, which lies
-        on the interface with an elastic half-space (rho_b, V_s,b, V_p,b). The solver's frame
-        moves with the outcrop motion u_g(t) (the body force -a_g e_x, as for a rigid base), so
-        a particle's velocity v is relative to it. In the half-space the up-going wave is the
-        incident one, v_inc = v_g / 2 (a free outcrop doubles it), and whatever goes down
-        leaves; for vertically propagating waves the interface traction is then (the 1D
-        argument of Lysmer & Kuhlemeyer 1969 and Joyner & Chen 1975, per component, y up)
-
-            sigma_xy = sigma0_xy + rho_b V_s,b (v_abs,x - 2 v_inc) = sigma0_xy + Z_s v_x,
-            sigma_yy = sigma0_yy + Z_p v_y,
-
-        sigma0 the at-rest (geostatic) stress the half-space carries. In the outcrop's frame the
-        dashpots act on the particle's own velocity and the input enters as the body force
-        alone. sigma_xx and sigma_zz stay the material's (stresses along the interface). A
-        rigid base is FLAG_FIXED instead (v = 0: the motion is the base's own, "within").
-
-        That is the difference form (the paper's eq. 2.10 on sigma), where an assigned boundary
-        stress acts as a traction. The symmetric form conserves momentum pair by pair, so no
-        assigned stress can push on the body (its natural condition is traction-free, and the
-        dashpot stress would enter the particle's own acceleration with the wrong sign); there
-        the half-space acts as an external force on the interface the form's own stress sum
-        defines: each particle's share b_i of it (:meth:`_setup_base_share`, over the lowest
-        rows), the traction t = -(Z_s v_s,x, Z_p v_s,y) on each column's interface velocity
-        v_s = sum b_i v_i / dp, integrated implicitly (:meth:`base_traction`, stable at any
-        impedance), each particle moved by dt b_i t / m_i; with a linear velocity profile v_s
-        is the velocity dp/2 under the lowest row (CSPM), the bottom of the lowest cells. The
-        at-rest part is the reaction the base row needs (``f_eq``, set by :meth:`hold_base`,
-        which :meth:`release_base` calls). The energy the traction brings in and radiates, in
-        absolute velocities: :meth:`energy` (a solver built with ``energy=True``)."""
-        if ti.static(self.dashpot and self.momentum == "difference"):
-            if self.ps.flags[i] & FLAG_DASHPOT:
-                s = self.sigma[i]
-                v = self.ps.v[i]
-                s[0, 1] = self.sigma0[i][0, 1] + self.Zs * v[0]
-                s[1, 0] = s[0, 1]
-                s[1, 1] = self.sigma0[i][1, 1] + self.Zp * v[1]
-                self.sigma[i] = s
+        compliant base with the difference form, the half-space's traction (the part
+        :mod:`taichi_sph.compliant_base`)."""
+        if ti.static(self.base.difference):
+            self.base.assign(i)
         if self.is_free(i):
             self.sigma[i] = ti.Matrix.zero(float, 3, 3)
 
@@ -774,29 +615,21 @@ class Solid2D:
         # a few flops per particle: serial on the launching thread, which is cheaper than
         # waking the worker threads (~0.1 ms per parallel loop on a virtual machine); serial
         # always where it spreads the plastic strain to the nonlocal grid (summation order)
-        if ti.static(self.base_share):
+        if ti.static(self.base.share):
             # each base column's interface velocity before the dashpots, serially (the
             # summation order fixed, so the results are the same on any thread count)
             ti.loop_config(serialize=True)
-            for c in range(self.n_col[None]):
-                self.col_v[c] = ti.Vector.zero(float, 2)
-                self.col_w[c] = ti.Vector.zero(float, 2)
+            for c in range(self.base.n_col[None]):
+                self.base.clear_column(c)
             ti.loop_config(serialize=True)
             for i in range(self.n_own):
-                c = self.dash_col[i]
-                if c >= 0:
-                    b = self.dash_b[i]
-                    self.col_v[c] += b * (self.ps.v[i] + dt * self.acc[i])
-                    self.col_w[c] += b * b / self.mass_of(i)
+                self.base.add_to_column(i, dt)
         ti.loop_config(serialize=ti.static(self.serial_update or self.has_soft))
         for i in range(self.n_own):
             fl = self.ps.flags[i]
             v = self.ps.v[i] + dt * self.acc[i]
-            if ti.static(self.base_share):
-                c = self.dash_col[i]
-                if c >= 0:
-                    v += dt * self.dash_b[i] * self.base_traction(c, dt) / self.mass_of(i)
-                    self.acc[i] = (v - self.ps.v[i]) / dt
+            if ti.static(self.base.share):
+                v = self.base.apply(i, v, dt)
             if ti.static(self.has_ff):
                 if fl & FLAG_FREEFIELD:
                     v = self._free_field_velocity(i, v, dt)
@@ -932,23 +765,23 @@ class Solid2D:
             # symmetric form's implicit dashpots
             abc = (v1 - v0) / dt - (ai + ac + av - c * vr0)
             self.e_sum[_E["W_bc"]] += dt * m * abc.dot(vb)
-            if ti.static(self.dashpot and self.momentum == "difference"):
+            if ti.static(self.base.difference):
                 if self.ps.flags[i] & FLAG_DASHPOT:
                     # the traction at the time level the solver applies it, the step's start
                     # (the assigned stress, from v_old), on the mean velocity
-                    self.e_sum[_E["W_in"]] += dt * self.dp * self.Zs * vg0 * vb[0]
-                    self.e_sum[_E["E_rad"]] += dt * self.dp * (self.Zs * v0[0] * vb[0] +
-                                                               self.Zp * v0[1] * vb[1])
-            if ti.static(self.base_share):
-                col = self.dash_col[i]
+                    self.e_sum[_E["W_in"]] += dt * self.dp * self.base.Zs * vg0 * vb[0]
+                    self.e_sum[_E["E_rad"]] += dt * self.dp * (self.base.Zs * v0[0] * vb[0] +
+                                                               self.base.Zp * v0[1] * vb[1])
+            if ti.static(self.base.share):
+                col = self.base.dash_col[i]
                 if col >= 0:
                     # the symmetric form's: the column's interface velocity at the step's end
                     # (implicit), in absolute terms, on this particle's share and mean velocity
-                    vs = self.base_velocity(col, dt) + ti.Vector([vg1, 0.0])
-                    b = self.dash_b[i]
-                    self.e_sum[_E["W_in"]] += dt * self.Zs * vg1 * b[0] * vb[0]
-                    self.e_sum[_E["E_rad"]] += dt * (self.Zs * vs[0] * b[0] * vb[0] +
-                                                     self.Zp * vs[1] * b[1] * vb[1])
+                    vs = self.base.velocity(col, dt) + ti.Vector([vg1, 0.0])
+                    b = self.base.dash_b[i]
+                    self.e_sum[_E["W_in"]] += dt * self.base.Zs * vg1 * b[0] * vb[0]
+                    self.e_sum[_E["E_rad"]] += dt * (self.base.Zs * vs[0] * b[0] * vb[0] +
+                                                     self.base.Zp * vs[1] * b[1] * vb[1])
 
     @ti.kernel
     def _energy_ke(self, vg: float):
@@ -1090,7 +923,7 @@ class Solid2D:
             self.ps.x[i] += dt * self.ps.v[i]
 
     def step(self, dt: float):
-        if self.sort_every and self.step_count and self.step_count % self.sort_every == 0:
+        if self.cells.due(self.step_count):
             self.sort_by_cell()
         if not self.pair_lists and self.rebuild_every != 1:
             from .errors import ConfigError
@@ -1127,7 +960,7 @@ class Solid2D:
         ps = self.ps
         fs = [ps.x, ps.v, ps.mass, ps.rho, ps.vol, ps.flags, ps.material, self.sigma,
               self.sigma0, self.G, self.lam, self.cp, self.acc, self.x0, self.eps_p, self.yielded,
-              self.astress.r, self.L, self.psi, self.mom.P, self.f_eq, self.pid]
+              self.astress.r, self.L, self.psi, self.mom.P, self.f_eq, self.cells.pid]
         if self.soft is not None:
             fs.append(self.eps_hat)
         if self.walls is not None:
@@ -1136,8 +969,7 @@ class Solid2D:
             fs.append(self.grains.e_open)
         if self.has_ff:
             fs.append(self.ff.node)
-        if self.base_share:
-            fs += [self.dash_b, self.dash_col]
+        fs += self.base.fields()
         fs += [f for f in (ps.stress, ps.stress_zz) if f is not None] + list(ps.extra.values())
         return fs
 
@@ -1145,15 +977,13 @@ class Solid2D:
         """Permute every per-particle field into the neighbour grid's cell order, so that a
         particle's neighbours sit near it in memory (they drift apart as a slope deforms), and
         rebuild the neighbour lists. Output stays in the original particle order."""
-        self.grid.build(self.ps.x)
-        perm = self.grid.sorted_idx.to_numpy()
-        for f in self._particle_fields():
-            f.from_numpy(f.to_numpy()[perm])
-        pid = self.pid.to_numpy()
-        self._order = np.argsort(pid)
-        self.probes.follow(self._order)
+        self.probes.follow(self.cells.permute(self.ps.x, self._particle_fields()))
         self.neighbours()
-        self.n_sorts += 1
+
+    @property
+    def n_sorts(self) -> int:
+        """How often the particles were permuted into cell order."""
+        return self.cells.n_sorts
 
     @property
     def n_bins(self) -> int:
@@ -1164,14 +994,13 @@ class Solid2D:
         """The solver and the parts whose state a checkpoint keeps (see
         :mod:`taichi_sph.io.checkpoint`), by name; absent parts are None."""
         return dict(solver=self, grid=self.grid, ops=self.ops, ps=self.ps, verlet=self.verlet,
-                    excitation=self.excitation, probes=self.probes, mirror=self.mirror,
+                    cells=self.cells, base=self.base, excitation=self.excitation, probes=self.probes, mirror=self.mirror,
                     astress=self.astress, mom=self.mom, disp=self.disp, grains=self.grains, soft=self.soft, ff=self.ff,
                     walls=self.walls)
 
     def particle_array(self, field) -> np.ndarray:
         """A per-particle field as NumPy in the original particle order."""
-        a = field.to_numpy()
-        return a if self._order is None else a[self._order]
+        return self.cells.original(field.to_numpy())
 
     def kinematic_step(self, dt: float):
         """Stress update and motion with the velocities as they are (prescribed motion, e.g. a

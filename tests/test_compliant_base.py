@@ -61,7 +61,7 @@ def test_given_a_matched_half_space_when_an_s_pulse_comes_down_then_it_leaves_th
 def test_given_the_symmetric_form_when_an_s_pulse_comes_down_then_it_leaves_through_the_base(
         cpu, method):
     """The slopes' (symmetric) form takes the dashpots on the interface its own stress sum
-    defines, spread over the lowest rows (Solid2D._setup_base_share): the second arrival is
+    defines, spread over the lowest rows (CompliantBase.setup_shares): the second arrival is
     <= 2 % of the first at dp 0.5 m, kh 2.5 (measured 0.41 % CSPM, 0.54 % SPH, 2026-12-21;
     8.7 % / 6.5 % at dp 1 / 0.5 m with CSPM when they acted on the base row alone)."""
     from compliant_base import pulse_reflection
@@ -85,13 +85,13 @@ def test_given_the_symmetric_form_then_each_base_column_carries_its_interface(cp
                                  width=6.0, profile=str(prof), input="outcrop", t_end=0.1,
                                  frame_dt=0.1, momentum="symmetric")
             s = g.build(cfg, mo)["solver"]
-        share = s.base_share_rows
+        share = s.base.share_rows
         assert np.allclose(share.sum(axis=0), 1.0, atol=tol), share
         assert share[0, 0] > 0.5, share          # mostly on the base row
-        col = s.dash_col.to_numpy()[:s.n_own]
-        b = s.dash_b.to_numpy()[:s.n_own]
+        col = s.base.dash_col.to_numpy()[:s.n_own]
+        b = s.base.dash_b.to_numpy()[:s.n_own]
         n_base = int((col >= 0).sum())
-        assert s.n_col[None] == 7 and n_base >= 7 * 2
+        assert s.base.n_col[None] == 7 and n_base >= 7 * 2
         for c in range(7):
             assert np.allclose(b[col == c].sum(axis=0), share.sum(axis=0), rtol=1e-12)
 
@@ -367,7 +367,7 @@ def test_given_the_symmetric_form_then_the_energy_account_closes_to_round_off(cp
     which the account finds as the remainder W_bc of each step's velocity change, is W_in -
     E_rad to round-off, and the whole balance closes to the leapfrog's time-level term:
     measured 2.3e-8 W_in at dp 1 m, 4.6e-8 at dp 0.5 m (2026-12-21, the dashpots on the
-    interface of _setup_base_share; 5e-9 / 6e-11 on the base row alone), asserted <= 1e-7."""
+    interface of CompliantBase.setup_shares; 5e-9 / 6e-11 on the base row alone), asserted <= 1e-7."""
     s, e = energy_pulse(1.0, momentum="symmetric")
     assert abs(e["W_bc"] - (e["W_in"] - e["E_rad"])) <= 1e-9 * e["W_in"], e
     assert abs(e["residual"]) <= 1e-7 * e["W_in"], e

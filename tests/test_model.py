@@ -427,7 +427,7 @@ def test_given_a_compliant_base_then_the_structure_settles_on_it_rigid_and_then_
 
 @pytest.mark.slow
 def test_given_the_main_jobs_slope_on_rock_then_the_settled_body_takes_its_base_shares(ti64):
-    """The symmetric form's base shares (Solid2D._setup_base_share) found on a section that has
+    """The symmetric form's base shares (CompliantBase.setup_shares) found on a section that has
     moved sideways while it settled: each base column carries its interface (the shares add up
     to dp) and the CSPM profile is the lattice's (1.413 / -0.329 / -0.080 / -0.004 dp at kh
     2.5, to the settling's 1e-3)."""
@@ -448,11 +448,11 @@ def test_given_the_main_jobs_slope_on_rock_then_the_settled_body_takes_its_base_
     assert moved > 1e-6 * cfg.dp, moved
     s.begin_stage(0.0, 0.0, recording=True, origin=True)
     s.release_base()
-    share = s.base_share_rows
+    share = s.base.share_rows
     assert np.allclose(share.sum(axis=0), 1.0, atol=1e-3), share
     assert np.allclose(share[:4, 0], [1.413, -0.329, -0.080, -0.004], atol=2e-3), share
-    col = s.dash_col.to_numpy()[:s.n_own]
-    assert s.n_col[None] == int(round(cfg.length / cfg.dp)) + 1
+    col = s.base.dash_col.to_numpy()[:s.n_own]
+    assert s.base.n_col[None] == int(round(cfg.length / cfg.dp)) + 1
     assert (np.bincount(col[col >= 0]) == 4).all()
 
 

@@ -173,9 +173,9 @@ def test_given_a_checkpoint_entry_the_solver_lacks_then_restoring_it_is_refused_
 
     from taichi_sph.errors import TaichiSPHError
     from taichi_sph.io.checkpoint import scatter
-    objs = {"solver": types.SimpleNamespace(_order=None, t=0.0)}
-    scatter(objs, {"solver._order": np.arange(3)}, {"solver.t": 1.5})
-    assert list(objs["solver"]._order) == [0, 1, 2] and objs["solver"].t == 1.5
+    objs = {"solver": types.SimpleNamespace(t=0.0), "cells": types.SimpleNamespace(order=None)}
+    scatter(objs, {"cells.order": np.arange(3)}, {"solver.t": 1.5})
+    assert list(objs["cells"].order) == [0, 1, 2] and objs["solver"].t == 1.5
     with pytest.raises(TaichiSPHError, match="'solver.P' is no part of this solver's state"):
         scatter(objs, {"solver.P": np.zeros((3, 2, 2))}, {})
     with pytest.raises(TaichiSPHError, match="'solver._need_bin' is no part"):

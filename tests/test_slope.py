@@ -401,7 +401,7 @@ def test_given_cell_order_sorting_then_the_run_matches_the_unsorted_one(ti64):
         for _ in range(60):
             s.step(dt)
         out.append((s.snapshot(), s.probes.rec_v.to_numpy().copy(), s.n_sorts))
-        moved = (s.pid.to_numpy() != np.arange(s.n)).mean()
+        moved = (s.cells.pid.to_numpy() != np.arange(s.n)).mean()
     (a, va, na), (b, vb, nb) = out
     assert na == 0 and nb == 8
     assert moved > 0.5                 # the sort did permute the particles

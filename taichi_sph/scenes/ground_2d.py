@@ -12,7 +12,7 @@ horizontally layered (its depth the profile's, each lattice row its layer's, an 
 the harmonic mean of G, the overburden integrated layer by layer; a layer's own ``cohesion`` and
 ``phi`` through a material set). Its ``[base]`` is rigid (``input = within``: the record is the
 base's motion) or elastic: with ``input = outcrop`` the bottom row becomes the Lysmer-Kuhlemeyer
-dashpot row (``solid2d.Solid2D.assign_boundary_stress``), the frame moves with the outcrop, and
+dashpot row (``taichi_sph.compliant_base``), the frame moves with the outcrop, and
 the run is compared with the exact 1D column (``eta_exact``) when elastic and undamped.
 
 Boundaries (``boundary``). ``mirror`` (default): image particles within one support beyond each
