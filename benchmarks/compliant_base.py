@@ -301,7 +301,7 @@ def energy_run(dp: float, kh: float, t_end: float | None = None, width: float = 
     def keep(e, t):
         hist["t"].append(t)
         for k in list(hist)[1:]:
-            hist[k].append((e[k] if k != "E" else e["E"] - s.e_start["E"]) / base)
+            hist[k].append((e[k] if k != "E" else e["E"] - s.account.e_start["E"]) / base)
     keep(s.energy(), 0.0)
     t1 = time.perf_counter()
     for k in range(1, m["n_steps"] + 1):
