@@ -11,6 +11,11 @@ limit-equilibrium reference on their polygon sections. Each is
 (the same as ``taichi-sph fos`` / ``yield-acc``).
 
     python benchmarks/stability_checks.py [--dp 1.0,0.5] [--cases slope_fos,slope_ky,gl_fos,...]
+        [--set capture_eps=100,dilation=0.0] [--bracket 0.45,0.65]
+
+``--set`` overrides configuration fields (TOML values) of every case, e.g. ``capture_eps=100``
+(no boundary capture: the surface particles keep their stress); the rows carry it as
+``variant``.
 
 Writes ``OUT/stability/<case>_dp<dp>/{fos,yield_acc}.json`` + plots and ``OUT/stability.csv``
 (a row per case and spacing, appended as each ends).
@@ -41,7 +46,14 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--precision", default="f32")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "out"))
+    p.add_argument("--bracket", default=None, help="LO,HI: the bisection's bracket (default: "
+                   "each case's own)")
+    p.add_argument("--set", default="", help="KEY=VALUE[,KEY=VALUE]: config overrides (TOML values)")
     a = p.parse_args(argv)
+    import dataclasses
+    over = {k.strip(): tomllib.loads(f"v = {v}")["v"]
+            for k, v in (kv.split("=", 1) for kv in a.set.split(",") if kv.strip())}
+    variant = ";".join(f"{k}={v}" for k, v in over.items())
     from taichi_sph import backend, stability
     from taichi_sph.config import RunOptions, SlopeConfig
     backend.init("cpu", a.threads, a.precision)
@@ -51,19 +63,20 @@ def main(argv=None):
     new = not table.exists()
     for dp in [float(d) for d in a.dp.split(",")]:
         for case in a.cases.split(","):
-            where = out / "stability" / f"{case}_dp{dp:g}"
+            where = out / "stability" / (f"{case}_dp{dp:g}" + (f"_{variant}" if variant else ""))
             print(f"== {case} dp {dp:g}", flush=True)
             model = None
             if case.startswith("gl"):
                 cfg = SlopeConfig(**tomllib.loads(GL.read_text()), dp=dp, render=False)
             elif case.split("_")[0] in MODELS:
-                import dataclasses
                 from taichi_sph import model as mdl
                 model = dataclasses.replace(mdl.load(MODELS[case.split("_")[0]]), dp=dp)
                 cfg = model.slope_config(render=False)
             else:
                 cfg = SlopeConfig(dp=dp, render=False)
-            lo, hi = BRACKETS[case]
+            if over:
+                cfg = dataclasses.replace(cfg, **over)
+            lo, hi = BRACKETS[case] if a.bracket is None else map(float, a.bracket.split(","))
             if case.endswith("fos"):
                 d = stability.factor_of_safety(cfg, opts, where, lo, hi, model=model)
                 row = dict(case=case, dp=dp, sph=d["fos"], lower=d["lower"], upper=d["upper"],
@@ -72,6 +85,7 @@ def main(argv=None):
                 d = stability.yield_acceleration(cfg, opts, where, lower=lo, upper=hi, model=model)
                 row = dict(case=case, dp=dp, sph=d["ky_g"], lower=d["lower"], upper=d["upper"],
                            lem_bishop=d["lem_ky_g"], lem_spencer="")
+            row["variant"] = variant
             row["rel_diff"] = f"{row['sph'] / row['lem_bishop'] - 1:+.4f}"
             row["published"] = PUBLISHED.get(case, "")
             row["wall_s"] = d["wall_s"]

@@ -69,10 +69,10 @@ where each is the same for every particle it is a compile-time constant of the s
 
 Every option is a compile-time constant (``ti.static``): a fixed elastic scene compiles no
 neighbour rebuild, no plasticity, no capture. ``energy=True`` adds the energy account
-(:meth:`Solid2D.energy`, the part :mod:`taichi_sph.energy_account`: the compliant base's input work and radiated energy, the dissipated
-energy and the body's, in absolute velocities): one more sweep between the passes, one loop
-after pass 2 and the plastic work in pass 1; without it none of that is compiled and a run is
-the same to the bit.
+(:meth:`Solid2D.energy`, the part :mod:`taichi_sph.energy_account`: the compliant base's input
+work and radiated energy, the dissipated energy and the body's, in absolute velocities): one
+more sweep between the passes, one loop after pass 2 and the plastic work in pass 1; without it
+none of that is compiled and a run is the same to the bit.
 
 Stress is the full 3x3 (plane strain: xx, yy, xy and zz) in ``self.sigma``; ``ps.stress`` is not
 used here.
