@@ -84,9 +84,9 @@ import taichi as ti
 
 from . import kernels
 from .dispersion import DispersionCorrection
+from .energy_account import EnergyAccount
 from .momentum import MomentumForm
 from .neighbours import VerletLists
-from .energy_account import EnergyAccount
 from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD, FLAG_ROLLER_X,
                         FLAG_ROLLER_Y, FLAG_STRESS_FREE)
 
