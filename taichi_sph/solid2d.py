@@ -91,8 +91,6 @@ from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD,
                         FLAG_ROLLER_Y, FLAG_STRESS_FREE)
 
 
-
-
 @ti.data_oriented
 class Solid2D:
     def __init__(self, ps, grid, ops, material, *, G, lam, lagrangian=False, jaumann=False,
