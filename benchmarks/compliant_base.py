@@ -384,9 +384,9 @@ def net_force_ratio(dp: float, kh: float, t_end: float = 13.0, profile: Path = P
     F, Fc, T = [], [], []
     for _ in range(m["n_steps"]):
         s.step(dt)
-        F.append((mass * s.e_aint.to_numpy()[:n, 0]).sum())
-        Fc.append((mass * s.e_acorr.to_numpy()[:n, 0]).sum())
-        T.append(-(s.Zs * dp * s.e_vprev.to_numpy()[:n][bot, 0]).sum())
+        F.append((mass * s.account.e_aint.to_numpy()[:n, 0]).sum())
+        Fc.append((mass * s.account.e_acorr.to_numpy()[:n, 0]).sum())
+        T.append(-(s.base.Zs * dp * s.account.e_vprev.to_numpy()[:n][bot, 0]).sum())
     F, Fc, T = np.array(F), np.array(Fc), np.array(T)
     pr = load_profile(profile)
     M = sum(ly.density * ly.thickness for ly in pr.layers) * bot.sum() * dp
