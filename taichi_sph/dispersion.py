@@ -123,7 +123,7 @@ class DispersionCorrection:
             on = 1.0
             if ti.static(self.s.plastic and self.gate):
                 on = 1.0 - ti.cast(self.s.yielded[i] != 0, float)
-            if ti.static(self.s.dashpot):
+            if ti.static(self.s.base.on):
                 if self.s.ps.flags[i] & FLAG_DASHPOT:
                     corr_u -= (2.0 / self.s.dp) * ti.Vector([gui[0, 1], gui[1, 1]])
                     corr_v -= (2.0 / self.s.dp) * ti.Vector([gvi[0, 1], gvi[1, 1]])

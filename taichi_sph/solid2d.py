@@ -129,7 +129,6 @@ class Solid2D:
         # flagged FLAG_DASHPOT, (Z_s, Z_p) = rho_b (V_s,b, V_p,b) [Pa s/m]
         from .compliant_base import CompliantBase
         self.base = CompliantBase(self, base_dashpot, momentum)
-        self.dashpot = self.base.on
         # free-field sides (compile-time): a taichi_sph.free_field.FreeField, coupled to the
         # particles flagged FLAG_FREEFIELD (see release_sides)
         self.ff = free_field
@@ -180,8 +179,7 @@ class Solid2D:
             if self.open_packing:
                 raise ConfigError("open_packing and the nonlocal softening law cannot be combined")
         # energy accounting (a part, compile-time, off unless asked for): see energy()
-        self.energy_on = bool(energy)
-        self.account = EnergyAccount(self, self.energy_on)
+        self.account = EnergyAccount(self, energy)
         n = self.n
         self.sigma = ti.Matrix.field(3, 3, float, shape=n)
         self.G = ti.field(float, shape=n)
@@ -510,7 +508,7 @@ class Solid2D:
             if ti.static(self.plastic):
                 self.eps_p[i] += ti.sqrt(2.0 / 3.0 * (deps_p * deps_p).sum())
                 self.yielded[i] = y_new
-                if ti.static(self.energy_on):
+                if ti.static(self.account.on):
                     self.account.plastic(i, s, s_new, deps_p)
             self.sigma[i] = s_new
         self.finish_stress(i)
@@ -713,12 +711,12 @@ class Solid2D:
         every = self.probes.record_every
         rec = self.recording and self.step_count % every == 0 and \
             self.step_count // every < self.probes.n_records
-        if self.energy_on:
+        if self.account.on:
             self.account.pre()
         d2 = self._pass2(self.t, dt, int(rec), self.step_count // every if rec else 0)
         if self.n_ghost:
             self.mirror.copy_velocity()
-        if self.energy_on:
+        if self.account.on:
             self.account.post(self.t, dt)
         if self.lagrangian:
             self.verlet.after_step(d2)

@@ -295,8 +295,8 @@ def time_step_note(cfg) -> str | None:
     converged and a cfl above 0.25 (None otherwise)."""
     if cfg.dp < KY_CFL_CONVERGED_DP and cfg.cfl > 0.25:
         return (f"note: at dp {cfg.dp:g} m the time step of cfl {cfg.cfl:g} may not be converged "
-                f"for the yield acceleration (at dp 0.25 m cfl 0.5 gave 0.511 g, cfl 0.25 0.552 g); "
-                f"consider --cfl 0.25")
+                f"for the yield acceleration (on the main job's slope at dp 0.25 m cfl 0.5 gave "
+                f"0.511 g, cfl 0.25 0.552 g); consider --cfl 0.25")
     return None
 
 
