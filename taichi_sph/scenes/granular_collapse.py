@@ -56,16 +56,14 @@ column's top reaches 1.4 m/s) stops the run with SimulationDiverged before a fra
 """
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .. import backend as _backend
 from ..config import GranularCollapseConfig, RunOptions
-from ..runner import Progress, add_backend_args, check_finite, cli_main, contract_attrs
+from ..runner import Progress, add_backend_args, check_finite, cli_main
 from .common import check_particles
 
 SCENE = "granular_collapse"
@@ -375,55 +373,64 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
                 viscosity_alpha=m["alpha"], viscosity_nu=cfg.viscosity_nu_used)
 
 
-def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None = None,
-        name: str = SCENE, config: dict | None = None, checkpoint_every=None,
-        resume=None) -> dict:
-    """Initialise the backend, collapse, write ``OUT/NAME.h5`` and the deposit PNG
-    (``geometry`` as :func:`build`; a model file's ``config`` is stored beside the scene's).
-    Restart (``checkpoint_every``, ``resume``: a run file with a checkpoint) as
-    :func:`taichi_sph.scenes.ground_2d.run`."""
-    from ..io import RunWriter
-    info = _backend.init(opts.arch, opts.threads, opts.precision)
-    out = Path(opts.out)
-    x, fixed, n_col = particles(cfg) if geometry is None else \
-        (geometry["x"], geometry["fixed"], geometry["n_col"])
-    n = len(x)
-    config_json = json.dumps({"scene": cfg.to_dict(), "run": opts.to_dict(), **(config or {})},
-                             default=str)
-    attrs = contract_attrs(scene=SCENE, method=cfg.method, dp=cfg.dp, kh=cfg.kh, dim=2,
-                           backend=info, n_particles=n, n_steps=0, dt=0.0, wall_time_s=0.0,
-                           compile_time_s=0.0, config_json=config_json)
-    path = out / f"{name}.h5"
-    from ..runner import signal_name, stop_on_signals
-    from ..io.checkpoint import Resumed
-    resumed = Resumed(resume, path) if resume is not None else None
-    with stop_on_signals(), RunWriter(path, SCENE, attrs, n, 2, frame_fields=FIELDS,
-                                      static={"fixed": fixed.astype(np.int8)}) as w:
-        if resumed is not None:              # the frames before the checkpoint
-            resumed.carry(w, FIELDS)
-        res = simulate(cfg, opts, writer=w, progress=opts.progress, geometry=geometry,
-                       checkpoint_every=checkpoint_every,
-                       resume=None if resumed is None else resumed.state)
+class CollapseRun:
+    """The granular collapse's run as a :class:`taichi_sph.driver.Scene`: ``OUT/NAME.h5`` and
+    the deposit PNG (``geometry`` as :func:`build`; a model file's ``config`` is stored beside
+    the scene's)."""
+
+    scene = SCENE
+    dim = 2
+    restart = True
+    frame_fields = FIELDS
+
+    def __init__(self, cfg: GranularCollapseConfig, *, geometry: dict | None = None,
+                 name: str = SCENE, config: dict | None = None):
+        self.cfg, self.geometry, self.name, self.config = cfg, geometry, name, config
+        self.method, self.dp, self.kh = cfg.method, cfg.dp, cfg.kh
+        x, fixed, n_col = particles(cfg) if geometry is None else \
+            (geometry["x"], geometry["fixed"], geometry["n_col"])
+        self.n_particles = len(x)
+        self.static = {"fixed": fixed.astype(np.int8)}
+
+    def record(self, opts):
+        return {"scene": self.cfg.to_dict(), "run": opts.to_dict(), **(self.config or {})}
+
+    def start_attrs(self):
+        return {}
+
+    def simulate(self, writer, opts, checkpoint_every=None, resume=None):
+        res = simulate(self.cfg, opts, writer=writer, progress=opts.progress,
+                       geometry=self.geometry, checkpoint_every=checkpoint_every, resume=resume)
         h = res["hist"]
-        w.write_probe("front", h["t"], np.stack([h["front"], 0 * h["front"]], 1))
-        me = res["measures"]
-        w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
-                    compile_time_s=res["compile_s"], runout=me["runout"],
-                    final_height=me["height"], flat_top=me["flat_top"],
+        res["probes"] = {"front": dict(t=h["t"], v=np.stack([h["front"], 0 * h["front"]], 1))}
+        return res
+
+    def run_attrs(self, res):
+        h, me = res["hist"], res["measures"]
+        return dict(runout=me["runout"], final_height=me["height"], flat_top=me["flat_top"],
                     n_thrown=me["n_thrown"], t_rest=res["t_rest"] if res["t_rest"] is not None
                     else float("nan"), ke_final=float(h["ke"][-1]), pe_drop=res["pe_drop"],
                     viscosity_alpha=res["viscosity_alpha"],
                     viscosity_nu=res["viscosity_nu"] if res["viscosity_nu"] is not None
-                    else float("nan"),
-                    stopped="" if res["stopped"] is None else
-                    f"{signal_name(res['stopped']['signal'])} at t = {res['stopped']['t']:.4g} s",
-                    resumed_from="" if resume is None else str(resume))
-    if resumed is not None:
-        resumed.done(res["stopped"])
-    res["path"] = path
-    res["png"] = plot_deposit(res, cfg, out / f"{name}.png") \
-        if cfg.png and res["stopped"] is None else None
-    return res
+                    else float("nan"))
+
+    def finish(self, res, out):
+        res["png"] = plot_deposit(res, self.cfg, out / f"{self.name}.png") \
+            if self.cfg.png and res["stopped"] is None else None
+
+    def summary(self, res):
+        return None
+
+
+def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None = None,
+        name: str = SCENE, config: dict | None = None, checkpoint_every=None,
+        resume=None) -> dict:
+    """Run :class:`CollapseRun` through :func:`taichi_sph.driver.drive`. Restart
+    (``checkpoint_every``, ``resume``: a run file with a checkpoint) as
+    :func:`taichi_sph.scenes.ground_2d.run`."""
+    from ..driver import drive
+    return drive(CollapseRun(cfg, geometry=geometry, name=name, config=config), opts,
+                 checkpoint_every=checkpoint_every, resume=resume)
 
 
 def plot_deposit(res, cfg: GranularCollapseConfig, png: Path) -> Path:

@@ -39,16 +39,14 @@ ground is stable there with the correction, the Mohr-Coulomb one only with
 """
 import argparse
 import dataclasses
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .. import backend as _backend
 from ..config import Ground2DConfig, RunOptions
 from ..errors import ConfigError
-from ..runner import Progress, add_backend_args, check_finite, cli_main, contract_attrs
+from ..runner import Progress, add_backend_args, check_finite, cli_main
 from .common import every, load_motion, step_plan
 
 SCENE = "ground_2d"
@@ -428,68 +426,79 @@ def writer_fields(cfg):
     return f
 
 
+class GroundRun:
+    """The 2D ground's run as a :class:`taichi_sph.driver.Scene`: OUT/NAME.h5 (+ XDMF) and
+    OUT/NAME.png. A model file's ground gives its ``site``, ``motion``, ``probes`` and
+    ``origin`` (see :func:`simulate`) and its own ``config`` record (stored beside the
+    ground's configuration). A resumed run ends bitwise as the uninterrupted one."""
+
+    scene = SCENE
+    dim = 2
+    restart = True
+    static = None
+
+    def __init__(self, cfg: Ground2DConfig, *, site: Site | None = None, motion=None,
+                 name: str = SCENE, probes: dict | None = None, origin=(0.0, 0.0),
+                 config: dict | None = None):
+        self.cfg, self.name, self.probes, self.origin, self.config = cfg, name, probes, origin, config
+        self.site = site or load_site(cfg)     # a bad profile fails before the backend starts
+        self.motion = motion or load_motion(cfg.motion, cfg.motion_format, cfg.motion_units,
+                                            cfg.motion_dt, cfg.pga)
+        self.method, self.dp, self.kh = cfg.method, cfg.dp, cfg.kh
+        self.n_particles = len(lattice(cfg, self.site.height)[0])
+        self.frame_fields = {"stress": ((2, 2), np.float64), "displacement": ((2,), np.float64),
+                             "boundary": ((), np.int8)}
+        if cfg.material == "mohr-coulomb":
+            self.frame_fields["plastic_strain"] = ((), np.float64)
+
+    def record(self, opts):
+        config = {"scene": self.cfg.to_dict(), "run": opts.to_dict(),
+                  "motion": self.motion.summary(), **(self.config or {})}
+        if self.site.profile is not None:
+            config["profile"] = self.site.profile.to_dict()
+        return config
+
+    def start_attrs(self):
+        return {}
+
+    def simulate(self, writer, opts, checkpoint_every=None, resume=None):
+        return simulate(self.cfg, opts, writer=writer, progress=opts.progress,
+                        motion=self.motion, site=self.site, probes=self.probes,
+                        origin=self.origin, checkpoint_every=checkpoint_every, resume=resume)
+
+    def run_attrs(self, res):
+        cfg, site = self.cfg, self.site
+        attrs = dict(base=base_of(site), input=cfg.input, height=site.height)
+        exact = None if res["stopped"] is not None else \
+            exact_reference(cfg, site, self.motion, res["n_steps"] * res["dt"])
+        if exact is not None and "B" in res["probes"]:
+            res["exact"] = exact
+            res["eta_exact"] = attrs["eta_exact"] = surface_eta(res, exact)
+        if res["balance"] is not None:
+            attrs.update({f"balance_{k}": v for k, v in res["balance"].items()})
+        return attrs
+
+    def finish(self, res, out):
+        res["png"] = plot(res, self.cfg, out, self.name) \
+            if res["stopped"] is None and res["frames"] else None
+
+    def summary(self, res):
+        return None
+
+
 def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, motion=None,
         name: str = SCENE, probes: dict | None = None, origin=(0.0, 0.0),
         config: dict | None = None, checkpoint_every=None, resume=None) -> dict:
-    """Run and write OUT/NAME.h5 (+ XDMF) and OUT/NAME.png. A model file's ground gives its
-    ``site``, ``motion``, ``probes`` and ``origin`` (see :func:`simulate`) and its own
-    ``config`` record (stored beside the ground's configuration).
+    """Run :class:`GroundRun` through :func:`taichi_sph.driver.drive`.
 
     ``checkpoint_every`` [s of wall time]: keep the full state in the HDF5 that often (and
     always when stopped by SIGTERM/SIGINT); ``resume``: that HDF5, to continue from its
     checkpoint: its frames up to the checkpoint are carried into the new file (the old one is
-    kept as NAME.h5.interrupted until the resumed run ends), and the resumed run ends bitwise
-    as the uninterrupted one."""
-    from ..io import RunWriter
-    site = site or load_site(cfg)         # a bad profile fails before the backend starts
-    motion = motion or load_motion(cfg.motion, cfg.motion_format, cfg.motion_units,
-                                   cfg.motion_dt, cfg.pga)
-    info = _backend.init(opts.arch, opts.threads, opts.precision)
-    out = Path(opts.out)
-    n = len(lattice(cfg, site.height)[0])
-    config = {"scene": cfg.to_dict(), "run": opts.to_dict(), "motion": motion.summary(),
-              **(config or {})}
-    if site.profile is not None:
-        config["profile"] = site.profile.to_dict()
-    config_json = json.dumps(config, default=str)
-    attrs = contract_attrs(scene=SCENE, method=cfg.method, dp=cfg.dp, kh=cfg.kh, dim=2, backend=info,
-                           n_particles=n, n_steps=0, dt=0.0, wall_time_s=0.0, compile_time_s=0.0,
-                           config_json=config_json)
-    fields = {"stress": ((2, 2), np.float64), "displacement": ((2,), np.float64),
-              "boundary": ((), np.int8)}
-    if cfg.material == "mohr-coulomb":
-        fields["plastic_strain"] = ((), np.float64)
-    from ..runner import signal_name, stop_on_signals
-    from ..io.checkpoint import Resumed
-    h5 = out / f"{name}.h5"
-    resumed = Resumed(resume, h5) if resume is not None else None
-    with stop_on_signals(), RunWriter(h5, SCENE, attrs, n, 2, frame_fields=fields) as w:
-        if resumed is not None:              # the frames before the checkpoint
-            resumed.carry(w, fields)
-        res = simulate(cfg, opts, writer=w, progress=opts.progress, motion=motion, site=site,
-                       probes=probes, origin=origin, checkpoint_every=checkpoint_every,
-                       resume=None if resumed is None else resumed.state)
-        for pname, p in res["probes"].items():
-            w.write_probe(pname, p["t"], p["v"], a=p["a"], x=p["x"])
-        st = res["stopped"]
-        w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
-                    compile_time_s=res["compile_s"], base=base_of(site), input=cfg.input,
-                    height=site.height, stopped="" if st is None else
-                    f"{signal_name(st['signal'])} at t = {st['t']:.4g} s",
-                    resumed_from="" if resume is None else str(resume))
-        exact = None if st is not None else \
-            exact_reference(cfg, site, motion, res["n_steps"] * res["dt"])
-        if exact is not None and "B" in res["probes"]:
-            res["exact"] = exact
-            res["eta_exact"] = surface_eta(res, exact)
-            w.set_attrs(eta_exact=res["eta_exact"])
-        if res["balance"] is not None:
-            w.set_attrs(**{f"balance_{k}": v for k, v in res["balance"].items()})
-    if resumed is not None:
-        resumed.done(res["stopped"])
-    res["path"] = h5
-    res["png"] = plot(res, cfg, out, name) if res["stopped"] is None and res["frames"] else None
-    return res
+    kept as NAME.h5.interrupted until the resumed run ends)."""
+    from ..driver import drive
+    scene = GroundRun(cfg, site=site, motion=motion, name=name, probes=probes, origin=origin,
+                      config=config)
+    return drive(scene, opts, checkpoint_every=checkpoint_every, resume=resume)
 
 
 def plot(res, cfg, out: Path, name: str = SCENE):

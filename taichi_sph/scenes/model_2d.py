@@ -271,10 +271,10 @@ VIDEO_FIELD = {"plastic_strain": "plastic_strain", "displacement": "displacement
                "softening": "plastic_strain", "v": "speed"}
 
 
-def render_video(model: mdl.Model, opts: RunOptions, res: dict, render: bool):
-    """NAME.mp4 beside the output folder (as a shaken section's) from the run file's frames,
-    coloured by ``[output] field`` (the speed where the run has no such field: an elastic
-    ground has no plastic strain); None when not rendered."""
+def render_video(model: mdl.Model, out: Path, res: dict, render: bool):
+    """NAME.mp4 beside the output folder ``out`` (as a shaken section's) from the run file's
+    frames, coloured by ``[output] field`` (the speed where the run has no such field: an
+    elastic ground has no plastic strain); None when not rendered."""
     if not render or res["stopped"] is not None:
         return None
     from ..io import read_run
@@ -283,97 +283,128 @@ def render_video(model: mdl.Model, opts: RunOptions, res: dict, render: bool):
     field = VIDEO_FIELD[model.field]
     field = field if field in names else "speed"
     fps = max(1.0, min(30.0, 1.0 / model.frame_dt))
-    out = Path(opts.out).parent / f"{model.name}.mp4"
-    return render_run(res["path"], out, field=field, fps=fps,
+    return render_run(res["path"], Path(out).parent / f"{model.name}.mp4", field=field, fps=fps,
                       title=f"{model.name}, {model.method.upper()} dp={model.dp:g} m")
+
+
+def _ground_run_class():
+    from .ground_2d import GroundRun, scheme_of, base_of
+
+    class ModelGround(GroundRun):
+        """A fixed-particle model on the 2D ground's solver (:mod:`.ground_2d`): OUT/NAME.h5
+        (+ XDMF), OUT/NAME.png (the first probe's velocity and the plastic zone), the video
+        and OUT/summary.json (each probe's peak velocity relative to the base, peak absolute
+        acceleration and final displacement; the exact 1D column's eta where it applies)."""
+
+        def __init__(self, model: mdl.Model, render: bool, **cfg_over):
+            cfg, site, origin, probes = ground_site(model)
+            if cfg_over:
+                cfg = dataclasses.replace(cfg, **cfg_over)
+            super().__init__(cfg, site=site, motion=ground_motion(model, cfg), name=model.name,
+                             probes=probes, origin=origin, config=dict(model=model_dict(model)))
+            self.model, self.render = model, render
+
+        def finish(self, res, out):
+            super().finish(res, out)
+            res["video"] = render_video(self.model, out, res, self.render)
+
+        def summary(self, res):
+            model, cfg, site, motion, origin = (self.model, self.cfg, self.site, self.motion,
+                                                self.origin)
+            if res["frames"]:
+                t_last, snap = res["frames"][-1]
+            else:                                  # resumed at its last step: the file's
+                from ..io import read_run
+                last = read_run(res["path"], frames=slice(-1, None))
+                snap = {k: v[-1] for k, v in last.frames.items()}
+            out = dict(model=model.name, source=model.source, particles="fixed",
+                       n_particles=int(res["n_particles"]), dp=cfg.dp, kh=cfg.kh,
+                       method=cfg.method, scheme=scheme_of(cfg), base=base_of(site),
+                       input=cfg.input, t_end_s=float(res["n_steps"] * res["dt"]),
+                       record=motion.name, pga_g=float(motion.pga_g), probes={},
+                       wall_time_s=round(float(res["wall_s"] + res["compile_s"]), 2),
+                       simulation_s=round(float(res["wall_s"]), 2),
+                       compile_s=round(float(res["compile_s"]), 2))
+            x0 = np.asarray(res["x0"])
+            for name, p in res["probes"].items():
+                i = int(np.argmin(np.hypot(x0[:, 0] + origin[0] - p["x"][0],
+                                           x0[:, 1] + origin[1] - p["x"][1])))
+                d = snap["displacement"][i]
+                out["probes"][name] = dict(x=p["x"][0], y=p["x"][1],
+                                           peak_v_rel_m_s=float(np.abs(p["v"][:, 0]).max()),
+                                           peak_a_abs_m_s2=float(np.abs(p["a"][:, 0]).max()),
+                                           dx_m=float(d[0]), dy_m=float(d[1]))
+            if "plastic_strain" in snap:
+                out["max_plastic_strain"] = float(np.max(snap["plastic_strain"]))
+            if "eta_exact" in res:
+                out["eta_exact_1d"] = float(res["eta_exact"])
+            if res["balance"] is not None:
+                out["balance_max_g"] = float(res["balance"]["max_g"])
+            return out
+    return ModelGround
 
 
 def run_ground(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
                **cfg_over) -> dict:
-    """Run a fixed-particle model on the 2D ground's solver (:mod:`.ground_2d`): OUT/NAME.h5
-    (+ XDMF), OUT/NAME.png (the first probe's velocity and the plastic zone) and
-    OUT/summary.json (each probe's peak velocity relative to the base, peak absolute
-    acceleration and final displacement; the exact 1D column's eta where it applies)."""
-    from . import ground_2d as g2
+    """Run a fixed-particle model (``ModelGround``, a :class:`~.ground_2d.GroundRun`) through
+    :func:`taichi_sph.driver.drive`."""
+    from ..driver import drive
     render = cfg_over.pop("render", model.render)
-    cfg, site, origin, probes = ground_site(model)
-    if cfg_over:
-        cfg = dataclasses.replace(cfg, **cfg_over)
-    motion = ground_motion(model, cfg)
-    res = g2.run(cfg, opts, site=site, motion=motion, name=model.name, probes=probes,
-                 origin=origin, config=dict(model=model_dict(model)),
-                 checkpoint_every=checkpoint_every, resume=resume)
-    res["video"] = render_video(model, opts, res, render)
-    if res["stopped"] is not None:                 # no summary of half a run
-        return res
-    if res["frames"]:
-        t_last, snap = res["frames"][-1]
-    else:                                          # resumed at its last step: the file's
-        from ..io import read_run
-        last = read_run(res["path"], frames=slice(-1, None))
-        snap = {k: v[-1] for k, v in last.frames.items()}
-    out = dict(model=model.name, source=model.source, particles="fixed",
-               n_particles=int(res["n_particles"]), dp=cfg.dp, kh=cfg.kh, method=cfg.method,
-               scheme=g2.scheme_of(cfg), base=g2.base_of(site), input=cfg.input,
-               t_end_s=float(res["n_steps"] * res["dt"]), record=motion.name,
-               pga_g=float(motion.pga_g), probes={},
-               wall_time_s=round(float(res["wall_s"] + res["compile_s"]), 2),
-               simulation_s=round(float(res["wall_s"]), 2), compile_s=round(float(res["compile_s"]), 2))
-    x0 = np.asarray(res["x0"])
-    for name, p in res["probes"].items():
-        i = int(np.argmin(np.hypot(x0[:, 0] + origin[0] - p["x"][0],
-                                   x0[:, 1] + origin[1] - p["x"][1])))
-        d = snap["displacement"][i]
-        out["probes"][name] = dict(x=p["x"][0], y=p["x"][1],
-                                   peak_v_rel_m_s=float(np.abs(p["v"][:, 0]).max()),
-                                   peak_a_abs_m_s2=float(np.abs(p["a"][:, 0]).max()),
-                                   dx_m=float(d[0]), dy_m=float(d[1]))
-    if "plastic_strain" in snap:
-        out["max_plastic_strain"] = float(np.max(snap["plastic_strain"]))
-    if "eta_exact" in res:
-        out["eta_exact_1d"] = float(res["eta_exact"])
-    if res["balance"] is not None:
-        out["balance_max_g"] = float(res["balance"]["max_g"])
-    res["summary"] = out
-    res["summary_path"] = Path(opts.out) / "summary.json"
-    res["summary_path"].write_text(json.dumps(out, indent=1))
-    return res
+    scene = _ground_run_class()(model, render, **cfg_over)
+    return drive(scene, opts, checkpoint_every=checkpoint_every, resume=resume)
 
 
 # ------------------------------------------------------------------------------ collapse
 
+def _collapse_run_class():
+    from . import granular_collapse as gc
+
+    class ModelCollapse(gc.CollapseRun):
+        """A collapse model on the granular collapse's solver (:mod:`.granular_collapse`):
+        OUT/NAME.h5 (+ XDMF), OUT/NAME.png (the deposit and the kinetic energy), the video
+        and OUT/summary.json (run-out, final height, flat top, thrown-out particles, rest
+        time, energies)."""
+
+        def __init__(self, model: mdl.Model, render: bool, **cfg_over):
+            geo = mdl.collapse_config(model)
+            cfg = geo["cfg"] if not cfg_over else dataclasses.replace(geo["cfg"], **cfg_over)
+            super().__init__(cfg, geometry=geo, name=model.name,
+                             config=dict(model=model_dict(model)))
+            self.model, self.render = model, render
+
+        def finish(self, res, out):
+            super().finish(res, out)
+            res["video"] = render_video(self.model, out, res, self.render)
+
+        def summary(self, res):
+            model, cfg = self.model, self.cfg
+            me = res["measures"]
+            law = gc.scaling_laws(cfg.aspect_ratio)
+            return dict(model=model.name, source=model.source, analysis="collapse",
+                        n_particles=int(res["n_particles"]), n_material=int(res["n_column"]),
+                        dp=cfg.dp, kh=cfg.kh, method=cfg.method,
+                        t_end_s=float(res["n_steps"] * res["dt"]),
+                        runout_m=me["runout"], final_height_m=me["height"],
+                        flat_top_m=me["flat_top"], n_thrown=me["n_thrown"],
+                        at_rest=bool(res["at_rest"]), t_rest_s=res["t_rest"],
+                        ke_final_j_m=float(res["hist"]["ke"][-1]), pe_drop_j_m=res["pe_drop"],
+                        aspect_ratio=cfg.aspect_ratio,
+                        normalised_runout=(me["runout"] - cfg.width) / cfg.width,
+                        lube2005_normalised_runout=law["lube2005"]["runout"],
+                        wall_time_s=round(float(res["wall_s"] + res["compile_s"]), 2),
+                        simulation_s=round(float(res["wall_s"]), 2),
+                        compile_s=round(float(res["compile_s"]), 2))
+    return ModelCollapse
+
+
 def run_collapse(model: mdl.Model, opts: RunOptions, checkpoint_every=None, resume=None,
                  **cfg_over) -> dict:
-    """Run a collapse model on the granular collapse's solver (:mod:`.granular_collapse`):
-    OUT/NAME.h5 (+ XDMF), OUT/NAME.png (the deposit and the kinetic energy) and
-    OUT/summary.json (run-out, final height, flat top, thrown-out particles, rest time,
-    energies)."""
-    from . import granular_collapse as gc
+    """Run a collapse model (``ModelCollapse``, a :class:`~.granular_collapse.CollapseRun`)
+    through :func:`taichi_sph.driver.drive`."""
+    from ..driver import drive
     render = cfg_over.pop("render", model.render)
-    geo = mdl.collapse_config(model)
-    cfg = geo["cfg"] if not cfg_over else dataclasses.replace(geo["cfg"], **cfg_over)
-    res = gc.run(cfg, opts, geometry=geo, name=model.name, config=dict(model=model_dict(model)),
-                 checkpoint_every=checkpoint_every, resume=resume)
-    res["video"] = render_video(model, opts, res, render)
-    if res["stopped"] is not None:                 # no summary of half a run
-        return res
-    me = res["measures"]
-    law = gc.scaling_laws(cfg.aspect_ratio)
-    out = dict(model=model.name, source=model.source, analysis="collapse",
-               n_particles=int(res["n_particles"]), n_material=int(res["n_column"]),
-               dp=cfg.dp, kh=cfg.kh, method=cfg.method, t_end_s=float(res["n_steps"] * res["dt"]),
-               runout_m=me["runout"], final_height_m=me["height"], flat_top_m=me["flat_top"],
-               n_thrown=me["n_thrown"], at_rest=bool(res["at_rest"]),
-               t_rest_s=res["t_rest"], ke_final_j_m=float(res["hist"]["ke"][-1]),
-               pe_drop_j_m=res["pe_drop"], aspect_ratio=cfg.aspect_ratio,
-               normalised_runout=(me["runout"] - cfg.width) / cfg.width,
-               lube2005_normalised_runout=law["lube2005"]["runout"],
-               wall_time_s=round(float(res["wall_s"] + res["compile_s"]), 2),
-               simulation_s=round(float(res["wall_s"]), 2), compile_s=round(float(res["compile_s"]), 2))
-    res["summary"] = out
-    res["summary_path"] = Path(opts.out) / "summary.json"
-    res["summary_path"].write_text(json.dumps(out, indent=1))
-    return res
+    scene = _collapse_run_class()(model, render, **cfg_over)
+    return drive(scene, opts, checkpoint_every=checkpoint_every, resume=resume)
 
 
 # ------------------------------------------------------------------------------ run & check

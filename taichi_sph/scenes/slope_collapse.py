@@ -19,7 +19,6 @@ window), then ``t_after`` seconds more.
 import argparse
 import dataclasses
 import functools
-import json
 import math
 import sys
 import time
@@ -27,11 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import backend as _backend
 from ..config import RunOptions, SlopeConfig
 from ..errors import NeighbourError
 from ..runner import (Progress, add_backend_args, add_restart_args, check_finite, cli_main,
-                      contract_attrs, restart_options, resumed_config, signal_name, stopped_line)
+                      restart_options, resumed_config, stopped_line)
 from .common import load_motion, step_plan
 
 SCENE = "slope_collapse"
@@ -338,69 +336,71 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
                     else -(n_first - loop["g"]) * dt))
 
 
-def run(cfg: SlopeConfig, opts: RunOptions, *, structure=None, name=SCENE, title=None,
-        summarize=None, config=None, checkpoint_every=None, resume=None) -> dict:
-    """Run ``structure`` (default: the paper's slope of ``cfg``) to OUT/NAME.h5 (+ .xdmf), the
-    MP4, snapshots at 4 and 8 s, the headline probe's displacement plot and summary.json
-    (``summarize(res, motion)``, default :func:`summary`); ``config``: what the HDF5's
-    config_json records as the scene (default ``cfg``).
+class SlopeRun:
+    """The slope's run as a :class:`taichi_sph.driver.Scene`: ``structure`` (default: the
+    paper's slope of ``cfg``) to OUT/NAME.h5 (+ .xdmf), the MP4, snapshots at 4 and 8 s, the
+    headline probe's displacement plot and summary.json (``summarize(res, motion)``, default
+    :func:`summary`); ``config``: what the HDF5's config_json records as the scene (default
+    ``cfg``). A resumed run's video of the rest goes to NAME_resumed.mp4 (``taichi-sph render``
+    redraws the whole run from the HDF5)."""
 
-    ``checkpoint_every`` [s of wall time]: keep the full state in the HDF5 that often (and
-    always when stopped by SIGTERM/SIGINT); ``resume``: that HDF5, to continue from its
-    checkpoint: its frames up to the checkpoint are carried into the new file (the old one is
-    kept as NAME.h5.interrupted until the resumed run ends) and the video of the rest goes to
-    NAME_resumed.mp4 (``taichi-sph render`` redraws the whole run from the HDF5). A stopped run
-    returns with ``res["stopped"]`` set, after writing everything it has."""
-    from ..io import checkpoint as _ckpt
-    from ..runner import stop_on_signals
-    from ..io import RunWriter
-    from ..render import make_renderer
-    from ..render.pyvista_renderer import save_png
-    from ..render.video import Mp4Writer
-    info = _backend.init(opts.arch, opts.threads, opts.precision)
-    motion = shaking_motion(cfg)
-    out = Path(opts.out)
-    if structure is None:
-        x, mat = particles(cfg)
-        top = cfg.foundation_height + cfg.slope_height
-        bounds = (-1.0, cfg.length + 1.0, -1.0, top + 3.0)
-        static = {"material": mat}
-    else:
-        x = structure.x
-        bounds = (x[:, 0].min() - 1.0, x[:, 0].max() + 1.0, x[:, 1].min() - 1.0,
-                  x[:, 1].max() + 3.0)
-        static = {"material": structure.mat}
-        if structure.region is not None:
-            static["region"] = structure.region
-    n = len(x)
-    config_json = json.dumps({"scene": cfg.to_dict() if config is None else config,
-                              "run": opts.to_dict(), "motion": motion.summary()}, default=str)
-    attrs = contract_attrs(scene=name, method=cfg.method, dp=cfg.dp, kh=cfg.kh, dim=2, backend=info,
-                           n_particles=n, n_steps=0, dt=0.0, wall_time_s=0.0, compile_time_s=0.0,
-                           config_json=config_json)
-    fields = {"stress": ((2, 2), np.float64), "plastic_strain": ((), np.float64),
-              "boundary": ((), np.int8), "displacement": ((2,), np.float64)}
-    if cfg.softening == "nonlocal":
-        fields["softening"] = ((), np.float64)      # eps_hat, the nonlocal softening variable
-    vname = f"{name}_resumed" if resume is not None else name
-    video = out.parent / f"{vname}.mp4" if out.name == name else out / f"{vname}.mp4"
-    h5 = out / f"{name}.h5"
-    resumed = _ckpt.Resumed(resume, h5) if resume is not None else None
-    snaps = {4.0: out / f"{name}_t4s.png", 8.0: out / f"{name}_t8s.png"}
-    taken = set()
-    t_wall0 = time.perf_counter()
-    with stop_on_signals(), RunWriter(h5, name, attrs, n, 2, frame_fields=fields,
-                                      static=static) as w:
-        if resumed is not None:              # the frames before the checkpoint
-            resumed.carry(w, fields)
+    dim = 2
+    restart = True
+
+    def __init__(self, cfg: SlopeConfig, *, structure=None, name=SCENE, title=None,
+                 summarize=None, config=None, resumed=False):
+        self.cfg, self.structure, self.name, self.title = cfg, structure, name, title
+        self.scene = name
+        self.method, self.dp, self.kh = cfg.method, cfg.dp, cfg.kh
+        self.summarize, self.config = summarize, config
+        self.motion = shaking_motion(cfg)
+        if structure is None:
+            x, mat = particles(cfg)
+            top = cfg.foundation_height + cfg.slope_height
+            self.bounds = (-1.0, cfg.length + 1.0, -1.0, top + 3.0)
+            self.static = {"material": mat}
+        else:
+            x = structure.x
+            self.bounds = (x[:, 0].min() - 1.0, x[:, 0].max() + 1.0, x[:, 1].min() - 1.0,
+                           x[:, 1].max() + 3.0)
+            self.static = {"material": structure.mat}
+            if structure.region is not None:
+                self.static["region"] = structure.region
+        self.n_particles = len(x)
+        self.frame_fields = {"stress": ((2, 2), np.float64), "plastic_strain": ((), np.float64),
+                             "boundary": ((), np.int8), "displacement": ((2,), np.float64)}
+        if cfg.softening == "nonlocal":     # eps_hat, the nonlocal softening variable
+            self.frame_fields["softening"] = ((), np.float64)
+        self.vname = f"{name}_resumed" if resumed else name
+        self.taken = set()
+
+    def record(self, opts):
+        return {"scene": self.cfg.to_dict() if self.config is None else self.config,
+                "run": opts.to_dict(), "motion": self.motion.summary()}
+
+    def start_attrs(self):
+        return {}
+
+    def outputs(self, out: Path):
+        """(the MP4, the snapshots' time -> PNG)."""
+        video = out.parent / f"{self.vname}.mp4" if out.name == self.name else \
+            out / f"{self.vname}.mp4"
+        return video, {4.0: out / f"{self.name}_t4s.png", 8.0: out / f"{self.name}_t8s.png"}
+
+    def simulate(self, writer, opts, checkpoint_every=None, resume=None):
+        from ..render import make_renderer
+        from ..render.pyvista_renderer import save_png
+        from ..render.video import Mp4Writer
+        cfg, motion = self.cfg, self.motion
+        video, snaps = self.outputs(Path(opts.out))
         renderer = mp4 = None
         if cfg.render:
-            renderer = make_renderer(cfg.renderer, bounds, (1280, 720), field=cfg.field,
+            renderer = make_renderer(cfg.renderer, self.bounds, (1280, 720), field=cfg.field,
                                      clim=(0.0, 0.05) if cfg.field == "plastic_strain" else None,
                                      motion_t=motion.t, motion_acc=motion.acc, dp=cfg.dp,
                                      cmap="YlOrRd",
-                                     title=title or f"Slope collapse, {cfg.method.upper()} "
-                                                    f"dp={cfg.dp:g} m")
+                                     title=self.title or f"Slope collapse, {cfg.method.upper()} "
+                                                         f"dp={cfg.dp:g} m")
             mp4 = Mp4Writer(video, fps=max(1, int(round(1.0 / cfg.render_dt))))
 
         def on_frame(t, snap):
@@ -412,43 +412,49 @@ def run(cfg: SlopeConfig, opts: RunOptions, *, structure=None, name=SCENE, title
             img = renderer.render(snap["x"], sc, snap["boundary"].astype(bool), t, "into shaking")
             mp4.write(img)
             for ts, path in snaps.items():
-                if ts not in taken and t >= ts - 1e-9:
+                if ts not in self.taken and t >= ts - 1e-9:
                     save_png(path, img)
-                    taken.add(ts)
+                    self.taken.add(ts)
 
         try:
-            res = simulate(cfg, opts, writer=w, on_frame=on_frame, progress=opts.progress,
-                           motion=motion, structure=structure, desc=name,
-                           checkpoint_every=checkpoint_every,
-                           resume=None if resumed is None else resumed.state)
+            return simulate(cfg, opts, writer=writer, on_frame=on_frame, progress=opts.progress,
+                            motion=motion, structure=self.structure, desc=self.name,
+                            checkpoint_every=checkpoint_every, resume=resume)
         finally:
             if mp4 is not None:
                 mp4.close()
             if renderer is not None:
                 renderer.close()
-        for pname, p in res["probes"].items():
-            w.write_probe(pname, p["t"], p["v"], a=p["a"], x=p.get("x"))
-        w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
-                    compile_time_s=res["compile_s"], render_time_s=res["render_s"],
-                    stopped="" if res["stopped"] is None else
-                    f"{signal_name(res['stopped']['signal'])} at t = {res['stopped']['t']:.4g} s",
-                    resumed_from="" if resume is None else str(resume))
-    if resumed is not None:
-        resumed.done(res["stopped"])
-    res["path"] = out / f"{name}.h5"
-    res["video"] = video if cfg.render else None
-    res["snapshots"] = [p for t, p in snaps.items() if t in taken]
-    if res["stopped"] is not None:          # no plots or summary of half a run
-        res["crest_png"] = res["summary_path"] = None
-        res["total_s"] = time.perf_counter() - t_wall0
-        return res
-    probe = next(iter(res["probes"]))
-    res["crest_png"] = plot_crest(res, out / f"{name}_{probe}.png", probe)
-    res["total_s"] = time.perf_counter() - t_wall0
-    res["summary"] = (summarize or (lambda r, mo: summary(cfg, r, mo)))(res, motion)
-    res["summary_path"] = out / "summary.json"
-    res["summary_path"].write_text(json.dumps(res["summary"], indent=1))
-    return res
+
+    def run_attrs(self, res):
+        return dict(render_time_s=res["render_s"])
+
+    def finish(self, res, out):
+        video, snaps = self.outputs(out)
+        res["video"] = video if self.cfg.render else None
+        res["snapshots"] = [p for t, p in snaps.items() if t in self.taken]
+        res["crest_png"] = None
+        if res["stopped"] is None:          # no plots of half a run
+            probe = next(iter(res["probes"]))
+            res["crest_png"] = plot_crest(res, out / f"{self.name}_{probe}.png", probe)
+
+    def summary(self, res):
+        return (self.summarize or (lambda r, mo: summary(self.cfg, r, mo)))(res, self.motion)
+
+
+def run(cfg: SlopeConfig, opts: RunOptions, *, structure=None, name=SCENE, title=None,
+        summarize=None, config=None, checkpoint_every=None, resume=None) -> dict:
+    """Run :class:`SlopeRun` through :func:`taichi_sph.driver.drive`.
+
+    ``checkpoint_every`` [s of wall time]: keep the full state in the HDF5 that often (and
+    always when stopped by SIGTERM/SIGINT); ``resume``: that HDF5, to continue from its
+    checkpoint: its frames up to the checkpoint are carried into the new file (the old one is
+    kept as NAME.h5.interrupted until the resumed run ends). A stopped run returns with
+    ``res["stopped"]`` set, after writing everything it has."""
+    from ..driver import drive
+    scene = SlopeRun(cfg, structure=structure, name=name, title=title, summarize=summarize,
+                     config=config, resumed=resume is not None)
+    return drive(scene, opts, checkpoint_every=checkpoint_every, resume=resume)
 
 
 @functools.lru_cache(maxsize=64)

@@ -61,17 +61,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .. import backend as _backend
 from ..config import RunOptions, SoilColumnConfig
 from ..errors import ConfigError
-from ..runner import Progress, add_backend_args, check_finite, cli_main, contract_attrs
+from ..runner import Progress, add_backend_args, check_finite, cli_main
 
 SCENE = "soil_column_1d"
 
@@ -416,49 +414,64 @@ def surface_eta(res: dict, fem: dict) -> float:
 
 
 # ------------------------------------------------------------------------------------ run
-def run(cfg: SoilColumnConfig, opts: RunOptions) -> dict:
-    """Initialise the backend, simulate, write ``OUT/soil_column_1d.h5``, solve the FEM
-    reference, store eta and write the Figure 9 replica PNG beside the HDF5."""
-    from ..io import RunWriter
-    from ..metrics import peak_abs
-    inputs = load_inputs(cfg)                       # bad files fail before the backend starts
-    lat = column_lattice(inputs.profile, cfg.dp)
-    info = _backend.init(opts.arch, opts.threads, opts.precision)
-    out = Path(opts.out)
-    path = out / f"{SCENE}.h5"
-    mo = inputs.motion
-    config_json = json.dumps({"scene": cfg.to_dict(), "run": opts.to_dict(),
-                              "profile": inputs.profile.to_dict(), "motion": mo.summary()},
-                             default=str)
-    attrs = contract_attrs(scene=SCENE, method=cfg.method, dp=cfg.dp, kh=cfg.kh, dim=1,
-                           backend=info, n_particles=lat["n"], n_steps=0, dt=0.0,
-                           wall_time_s=0.0, compile_time_s=0.0, config_json=config_json)
-    attrs.update(velocity_frame=inputs.frame, base=inputs.profile.base.type, input=cfg.input,
-                 motion_name=mo.name, motion_pga_g=mo.pga_g, t_end=inputs.t_end)
-    static = {"density": lat["rho"], "shear_modulus": lat["G"], "depth": lat["depth"]}
-    with RunWriter(path, SCENE, attrs, lat["n"], 1, frame_fields={"stress": ((1, 1), np.float64)},
-                   static=static) as w:
-        res = simulate(cfg, opts, writer=w, progress=opts.progress, inputs=inputs)
-        for name, p in res["probes"].items():
-            w.write_probe(name, p["t"], p["v"], a=p["a"], x=p["x"])
-        w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
-                    compile_time_s=res["compile_s"], viscosity_alpha=res["viscosity_alpha"],
-                    viscosity_source=res["viscosity"]["source"],
-                    max_growth_rate=(res["viscosity"]["max_growth_rate"]
-                                     if res["viscosity"]["max_growth_rate"] is not None
-                                     else float("nan")))
-        fem = fem_reference(inputs)
+class ColumnRun:
+    """The soil column's run as a :class:`taichi_sph.driver.Scene`: ``OUT/soil_column_1d.h5``,
+    the FEM reference's eta (and the exact solution's where it applies) stored in it, and the
+    Figure 9 replica PNG beside it."""
+
+    scene = name = SCENE
+    dim = 1
+    restart = False
+    frame_fields = {"stress": ((1, 1), np.float64)}
+
+    def __init__(self, cfg: SoilColumnConfig):
+        self.cfg = cfg
+        self.inputs = load_inputs(cfg)              # bad files fail before the backend starts
+        self.lat = column_lattice(self.inputs.profile, cfg.dp)
+        self.method, self.dp, self.kh, self.n_particles = cfg.method, cfg.dp, cfg.kh, self.lat["n"]
+        self.static = {"density": self.lat["rho"], "shear_modulus": self.lat["G"],
+                       "depth": self.lat["depth"]}
+
+    def record(self, opts):
+        return {"scene": self.cfg.to_dict(), "run": opts.to_dict(),
+                "profile": self.inputs.profile.to_dict(), "motion": self.inputs.motion.summary()}
+
+    def start_attrs(self):
+        inputs, mo = self.inputs, self.inputs.motion
+        return dict(velocity_frame=inputs.frame, base=inputs.profile.base.type,
+                    input=self.cfg.input, motion_name=mo.name, motion_pga_g=mo.pga_g,
+                    t_end=inputs.t_end)
+
+    def simulate(self, writer, opts):
+        return simulate(self.cfg, opts, writer=writer, progress=opts.progress, inputs=self.inputs)
+
+    def run_attrs(self, res):
+        from ..metrics import peak_abs
+        fem = fem_reference(self.inputs)
         res["fem"] = fem
         res["eta"] = surface_eta(res, fem)
         res["fem_peak_v"] = peak_abs(fem["surface_v_rel"])
-        exact = exact_reference(inputs)
+        exact = exact_reference(self.inputs)
         res["eta_exact"] = float("nan") if exact is None else surface_eta(res, exact)
-        w.set_attrs(eta=res["eta"], eta_reference="column_fem surface_v_rel over [0, t_end]",
+        vs = res["viscosity"]
+        return dict(viscosity_alpha=res["viscosity_alpha"], viscosity_source=vs["source"],
+                    max_growth_rate=(vs["max_growth_rate"] if vs["max_growth_rate"] is not None
+                                     else float("nan")),
+                    eta=res["eta"], eta_reference="column_fem surface_v_rel over [0, t_end]",
                     eta_exact=res["eta_exact"], peak_v=res["vmax"],
                     fem_peak_surface_v=res["fem_peak_v"])
-    res["path"] = path
-    res["png"] = plot(res, cfg, fem, out / f"{SCENE}.png")
-    return res
+
+    def finish(self, res, out):
+        res["png"] = plot(res, self.cfg, res["fem"], out / f"{SCENE}.png")
+
+    def summary(self, res):
+        return None
+
+
+def run(cfg: SoilColumnConfig, opts: RunOptions) -> dict:
+    """Run :class:`ColumnRun` through :func:`taichi_sph.driver.drive`."""
+    from ..driver import drive
+    return drive(ColumnRun(cfg), opts)
 
 
 def plot(res, cfg: SoilColumnConfig, fem: dict, png: Path) -> Path:

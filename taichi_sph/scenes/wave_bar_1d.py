@@ -7,17 +7,15 @@ particle centred on each end carrying the assigned boundary value.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .. import backend as _backend
 from ..config import RunOptions, WaveBarConfig
 from ..errors import ConfigError
-from ..runner import Progress, add_backend_args, check_finite, cli_main, contract_attrs
+from ..runner import Progress, add_backend_args, check_finite, cli_main
 
 SCENE = "wave_bar_1d"
 
@@ -126,26 +124,43 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
                 n_particles=ps.n, vmax=float(solver.vmax[None]), x=m["x"])
 
 
+class WaveBarRun:
+    """The wave bar's run as a :class:`taichi_sph.driver.Scene`: ``OUT/wave_bar_1d.h5`` and a
+    PNG beside it."""
+
+    scene = name = SCENE
+    dim = 1
+    restart = False
+    static = None
+    frame_fields = {"stress": ((1, 1), np.float64)}
+
+    def __init__(self, cfg: WaveBarConfig):
+        self.cfg = cfg
+        self.method, self.dp, self.kh, self.n_particles = cfg.method, cfg.dp, cfg.kh, cfg.n_particles
+
+    def record(self, opts):
+        return {"scene": self.cfg.to_dict(), "run": opts.to_dict()}
+
+    def start_attrs(self):
+        return {}
+
+    def simulate(self, writer, opts):
+        return simulate(self.cfg, opts, writer=writer, progress=opts.progress)
+
+    def run_attrs(self, res):
+        return {}
+
+    def finish(self, res, out):
+        res["png"] = plot(res, self.cfg, out / f"{SCENE}.png")
+
+    def summary(self, res):
+        return None
+
+
 def run(cfg: WaveBarConfig, opts: RunOptions) -> dict:
-    """Initialise the backend, simulate, write ``OUT/wave_bar_1d.h5`` and a PNG beside it."""
-    from ..io import RunWriter
-    info = _backend.init(opts.arch, opts.threads, opts.precision)
-    out = Path(opts.out)
-    path = out / f"{SCENE}.h5"
-    config_json = json.dumps({"scene": cfg.to_dict(), "run": opts.to_dict()}, default=str)
-    attrs = contract_attrs(scene=SCENE, method=cfg.method, dp=cfg.dp, kh=cfg.kh, dim=1,
-                           backend=info, n_particles=cfg.n_particles, n_steps=0, dt=0.0,
-                           wall_time_s=0.0, compile_time_s=0.0, config_json=config_json)
-    with RunWriter(path, SCENE, attrs, cfg.n_particles, 1,
-                   frame_fields={"stress": ((1, 1), np.float64)}) as w:
-        res = simulate(cfg, opts, writer=w, progress=opts.progress)
-        for name, p in res["probes"].items():
-            w.write_probe(name, p["t"], p["v"], a=p["a"], x=p["x"])
-        w.set_attrs(n_steps=res["n_steps"], dt=res["dt"], wall_time_s=res["wall_s"],
-                    compile_time_s=res["compile_s"])
-    res["path"] = path
-    res["png"] = plot(res, cfg, out / f"{SCENE}.png")
-    return res
+    """Run :class:`WaveBarRun` through :func:`taichi_sph.driver.drive`."""
+    from ..driver import drive
+    return drive(WaveBarRun(cfg), opts)
 
 
 def plot(res, cfg: WaveBarConfig, png: Path) -> Path:
