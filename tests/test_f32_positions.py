@@ -58,3 +58,15 @@ def test_given_the_plain_f32_update_when_a_body_creeps_then_the_loss_it_prevents
     for _ in range(1000):
         y = np.float32(y + inc)
     assert y == x
+
+
+def test_given_pending_increments_when_the_particles_are_sorted_then_each_keeps_its_own(ti32):
+    s, _ = drift(3.75e-5, 2)
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(-1e-4, 1e-4, (s.n, 2)).astype(np.float32)
+    s.x_lo.from_numpy(lo)
+    before = s.snapshot()["x"]
+    s.sort_by_cell()                      # the lattice order is not the cell order
+    assert not np.array_equal(s.cells.pid.to_numpy(), np.arange(s.n))
+    after = s.snapshot()["x"]             # x + x_lo, back in the original order
+    np.testing.assert_array_equal(after, before)
