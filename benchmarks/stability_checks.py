@@ -11,11 +11,13 @@ limit-equilibrium reference on their polygon sections. Each is
 (the same as ``taichi-sph fos`` / ``yield-acc``).
 
     python benchmarks/stability_checks.py [--dp 1.0,0.5] [--cases slope_fos,slope_ky,gl_fos,...]
-        [--set capture_eps=100,dilation=0.0] [--bracket 0.45,0.65]
+        [--set capture_eps=100,dilation=0.0] [--bracket 0.45,0.65] [--trial 0.53]
 
 ``--set`` overrides configuration fields (TOML values) of every case, e.g. ``capture_eps=100``
 (no boundary capture: the surface particles keep their stress); the rows carry it as
-``variant``.
+``variant``. ``--trial VALUE``: one run at that k (``_ky`` cases) or F (``_fos``), the run one
+bisection trial makes, printed (stands or fails, the motion ratio, the crest's |u|) and nothing
+written.
 
 Writes ``OUT/stability/<case>_dp<dp>/{fos,yield_acc}.json`` + plots and ``OUT/stability.csv``
 (a row per case and spacing, appended as each ends).
@@ -49,6 +51,7 @@ def main(argv=None):
     p.add_argument("--bracket", default=None, help="LO,HI: the bisection's bracket (default: "
                    "each case's own)")
     p.add_argument("--set", default="", help="KEY=VALUE[,KEY=VALUE]: config overrides (TOML values)")
+    p.add_argument("--trial", type=float, default=None, help="one run at this k or F, no bisection")
     a = p.parse_args(argv)
     import dataclasses
     over = {k.strip(): tomllib.loads(f"v = {v}")["v"]
@@ -76,6 +79,20 @@ def main(argv=None):
                 cfg = SlopeConfig(dp=dp, render=False)
             if over:
                 cfg = dataclasses.replace(cfg, **over)
+            if a.trial is not None:
+                import time
+                t0 = time.perf_counter()
+                if case.endswith("fos"):
+                    f, r, ue, _, _ = stability.run_reduced(cfg, opts, a.trial, 8.0, model)
+                else:
+                    from taichi_sph.scenes.model_2d import downslope
+                    down = -1 if model is None else downslope(model)
+                    f, r, ue, _, _ = stability.run_pseudo_static(cfg, opts, a.trial, 1.0, 6.0,
+                                                                 model, down)
+                print(f"{case} dp {dp:g} {variant or 'default'} {a.precision} at {a.trial:g}: "
+                      f"{'fails' if f else 'stands'} (motion ratio {r:.3g}, crest |u| {ue:.4g} m, "
+                      f"{time.perf_counter() - t0:.0f} s)", flush=True)
+                continue
             lo, hi = BRACKETS[case] if a.bracket is None else map(float, a.bracket.split(","))
             if case.endswith("fos"):
                 d = stability.factor_of_safety(cfg, opts, where, lo, hi, model=model)

@@ -284,22 +284,6 @@ def yield_acceleration(cfg, opts, out, lower=0.0, upper=1.0, tol=0.01, ramp=1.0,
     return doc
 
 
-#: the finest spacing [m] at which the default time step (cfl 0.5) was measured converged for
-#: the yield acceleration: at dp 0.25 m cfl 0.5 gives 0.511 g and cfl 0.25 0.552 g, at dp 0.5
-#: and 1 m the two agree (benchmarks/README.md, "What moves the yield acceleration")
-KY_CFL_CONVERGED_DP = 0.5
-
-
-def time_step_note(cfg) -> str | None:
-    """A note for a yield-acceleration run at a spacing finer than where cfl 0.5 was measured
-    converged and a cfl above 0.25 (None otherwise)."""
-    if cfg.dp < KY_CFL_CONVERGED_DP and cfg.cfl > 0.25:
-        return (f"note: at dp {cfg.dp:g} m the time step of cfl {cfg.cfl:g} may not be converged "
-                f"for the yield acceleration (on the main job's slope at dp 0.25 m cfl 0.5 gave "
-                f"0.511 g, cfl 0.25 0.552 g); consider --cfl 0.25")
-    return None
-
-
 def _config(cfg, model):
     if model is None:
         return cfg.to_dict()
@@ -380,9 +364,6 @@ def _cli(kind, argv):
               f"[{doc['lower']:.3f}, {doc['upper']:.3f}]; limit equilibrium (Bishop) "
               f"{doc['lem_fos']:.3f}; wrote {Path(opts.out) / 'fos.json'}")
     else:
-        note = time_step_note(cfg)
-        if note:
-            print(note)
         doc = yield_acceleration(cfg, opts, opts.out, a.lower, a.upper, a.tol, a.ramp, a.hold,
                                  model=model)
         print(f"k_y (pseudo-static, dp {cfg.dp:g} m) = {doc['ky_g']:.3f} g in "

@@ -141,13 +141,3 @@ def test_given_a_slope_config_file_then_its_geometry_reaches_the_fos_reference(t
     fos = lem.critical_circle(lem_section(cfg), method="bishop")["fos"]
     assert fos == pytest.approx(1.38, rel=0.02)
 
-
-def test_given_a_spacing_finer_than_the_measured_time_step_convergence_then_yield_acc_notes_it():
-    """At dp 0.25 m cfl 0.5 and 0.25 give different yield accelerations (measured): a run
-    there at cfl > 0.25 gets a note; at dp 0.5 m (where they agree) or at cfl 0.25 none."""
-    from taichi_sph.config import SlopeConfig
-    from taichi_sph.stability import time_step_note
-    note = time_step_note(SlopeConfig(dp=0.25))
-    assert note is not None and note.startswith("note:") and "--cfl 0.25" in note
-    assert time_step_note(SlopeConfig(dp=0.5)) is None
-    assert time_step_note(SlopeConfig(dp=0.25, cfl=0.25)) is None
