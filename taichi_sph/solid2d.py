@@ -90,11 +90,12 @@ from .neighbours import VerletLists
 from .particles import (FLAG_BOUNDARY, FLAG_DASHPOT, FLAG_FIXED, FLAG_FREEFIELD, FLAG_ROLLER_X,
                         FLAG_ROLLER_Y, FLAG_STRESS_FREE)
 
-#: an f32 moving body's pending position increments are added to x once a component reaches
-#: this fraction of dp (chosen, not derived: small against dp, so the kernels' positions lag by
-#: little, and large against f32's unit in the last place, 2e-3 dp at x = 64 m and dp 1 m, so a
-#: flush's rounding is a small part of it; see Solid2D.x_lo)
-X_LO_FLUSH = 1e-3
+#: an f32 moving body's position is x_ref + du (Solid2D.du): du, the displacement since x_ref,
+#: is moved into x_ref once a component reaches X_REBASE [m] (chosen, not derived: it balances
+#: the rounding of du's increments, which grows with it, against that of a rebase, half a unit
+#: in the last place of x once per X_REBASE of travel; benchmarks/f32_positions.py measures
+#: both and the main job's sensitivity to it)
+X_REBASE = 2.0 ** -6
 
 
 @ti.data_oriented
@@ -196,14 +197,14 @@ class Solid2D:
         # f32 positions of a moving body: a step's increment dt v falls below half a unit in
         # the last place of the coordinate at fine spacings and slow motion (dp 0.25 m, cfl
         # 0.25, 1 cm/s: 7.5e-7 m against 9.5e-7 m for x in 16-32 m) and is lost, so a slope
-        # creeping near its limit stops moving. Such a solver keeps the increments in x_lo
-        # until a component reaches X_LO_FLUSH dp, then adds it to x (one rounding of at most
-        # half a unit per flush, unbiased, instead of one per step); the kernels read x, which
-        # lags the true position x + x_lo by less than X_LO_FLUSH dp. Off in f64 (nothing
-        # compiled; its unit in the last place at 64 m is 7e-15 m).
+        # creeping near its limit stops moving. Such a solver keeps each position as x_ref +
+        # du, du summing the increments (small, so finely resolved) and moved into x_ref once
+        # it reaches X_REBASE; x = x_ref + du, rounded once, is what every kernel reads. A
+        # position written by anything else (x != x_ref + du) starts x_ref there. Off in f64
+        # (nothing compiled; its unit in the last place at 64 m is 7e-15 m).
         self.compensate_x = self.lagrangian and ps.x.dtype == ti.f32
-        self.x_lo = ti.Vector.field(2, float, shape=n if self.compensate_x else 1)
-        self.x_flush = X_LO_FLUSH * self.dp
+        self.x_ref = ti.Vector.field(2, float, shape=n if self.compensate_x else 1)
+        self.du = ti.Vector.field(2, float, shape=n if self.compensate_x else 1)
         self.eps_p = ti.field(float, shape=n)          # accumulated plastic strain (equivalent)
         self.grains = None
         if self.open_packing:
@@ -639,13 +640,16 @@ class Solid2D:
                 self.ps.x[i] = xn
                 self.verlet.moved(i, xn)
             if ti.static(self.compensate_x):
-                lo = self.x_lo[i] + dt * v
-                xn = self.ps.x[i]
-                for d in ti.static(range(2)):
-                    if ti.abs(lo[d]) >= ti.static(self.x_flush):
-                        xn[d] += lo[d]
-                        lo[d] = 0.0
-                self.x_lo[i] = lo
+                d = self.du[i]
+                if any(self.ps.x[i] != self.x_ref[i] + d):     # moved by something else
+                    self.x_ref[i] = self.ps.x[i]
+                    d = ti.Vector.zero(float, 2)
+                d = d + dt * v
+                xn = self.x_ref[i] + d
+                if ti.abs(d).max() >= X_REBASE:
+                    self.x_ref[i] = xn
+                    d = ti.Vector.zero(float, 2)
+                self.du[i] = d
                 self.ps.x[i] = xn
                 self.verlet.moved(i, xn)
             if ti.static(self.has_soft):
@@ -755,7 +759,7 @@ class Solid2D:
               self.sigma0, self.G, self.lam, self.cp, self.acc, self.x0, self.eps_p, self.yielded,
               self.astress.r, self.L, self.psi, self.mom.P, self.f_eq, self.cells.pid]
         if self.compensate_x:
-            fs.append(self.x_lo)
+            fs += [self.x_ref, self.du]
         if self.soft is not None:
             fs.append(self.eps_hat)
         if self.walls is not None:
@@ -829,8 +833,6 @@ class Solid2D:
         def pa(f):
             return self.particle_array(f)[:m]
         x = pa(self.ps.x)
-        if self.compensate_x:                 # the increments not yet added to x
-            x = x + pa(self.x_lo)
         s = pa(self.sigma)
         disp = x - pa(self.x0) if self.lagrangian else pa(self.u)
         out = dict(x=x, v=pa(self.ps.v), stress=s[:, :2, :2], stress_zz=s[:, 2, 2],

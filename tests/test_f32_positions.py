@@ -1,6 +1,6 @@
 """f32 positions of a moving body: a slow particle's step increment dt v is below half a unit in
-the last place of its coordinate at fine spacings; the solver keeps the increments until they
-count (Solid2D.x_lo), so a body that creeps moves as far as it should."""
+the last place of its coordinate at fine spacings; the solver keeps each position as x_ref + du
+(Solid2D.du, small and so finely resolved), so a body that creeps moves as far as it should."""
 import dataclasses
 
 import numpy as np
@@ -43,10 +43,15 @@ def test_given_an_f32_body_creeping_at_1_cm_s_with_a_fine_time_step_when_stepped
     d = snap["displacement"]
     assert np.abs(d[:, 0] - expected).max() < 1e-3 * expected
     assert np.abs(d[:, 1] + expected).max() < 1e-3 * expected
-    # the positions the kernels read lag the true ones by less than the flush threshold
-    from taichi_sph.solid2d import X_LO_FLUSH
-    lag = np.abs(snap["x"] - s.particle_array(s.ps.x)[:s.n_own])
-    assert lag.max() < X_LO_FLUSH * s.dp * 1.01
+    # a rebase every step is the plain update: the particles beyond x = 16 m stay put
+    from taichi_sph import solid2d
+    keep = solid2d.X_REBASE
+    try:
+        solid2d.X_REBASE = 0.0
+        _, plain = drift(dt, n)
+    finally:
+        solid2d.X_REBASE = keep
+    assert plain["displacement"][:, 0].mean() < 0.5 * expected
 
 
 def test_given_the_plain_f32_update_when_a_body_creeps_then_the_loss_it_prevents_is_real(ti32):
@@ -60,13 +65,25 @@ def test_given_the_plain_f32_update_when_a_body_creeps_then_the_loss_it_prevents
     assert y == x
 
 
-def test_given_pending_increments_when_the_particles_are_sorted_then_each_keeps_its_own(ti32):
-    s, _ = drift(3.75e-5, 2)
-    rng = np.random.default_rng(3)
-    lo = rng.uniform(-1e-4, 1e-4, (s.n, 2)).astype(np.float32)
-    s.x_lo.from_numpy(lo)
-    before = s.snapshot()["x"]
-    s.sort_by_cell()                      # the lattice order is not the cell order
-    assert not np.array_equal(s.cells.pid.to_numpy(), np.arange(s.n))
-    after = s.snapshot()["x"]             # x + x_lo, back in the original order
-    np.testing.assert_array_equal(after, before)
+def test_given_positions_written_from_outside_when_stepped_then_the_body_goes_on_from_there(ti32):
+    dt, n = 3.75e-5, 400
+    s, first = drift(dt, n)
+    x = s.ps.x.to_numpy()
+    x[:s.n_own, 0] += 1.0                 # as a wall or a scene would move them
+    s.ps.x.from_numpy(x)
+    for _ in range(n):
+        s.step(dt)
+    d = s.snapshot()["x"] - first["x"]
+    np.testing.assert_allclose(d[:, 0], 1.0 + 0.01 * dt * n, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(d[:, 1], -0.01 * dt * n, rtol=0, atol=1e-6)
+
+
+def test_given_the_cell_sort_when_a_creeping_body_is_sorted_mid_run_then_it_moves_as_unsorted(ti32):
+    dt, n = 3.75e-5, 1000
+    a, ra = drift(dt, 2 * n)
+    b, _ = drift(dt, n)
+    b.sort_by_cell()                      # the lattice order is not the cell order
+    assert not np.array_equal(b.cells.pid.to_numpy(), np.arange(b.n))
+    for _ in range(n):
+        b.step(dt)
+    np.testing.assert_allclose(b.snapshot()["x"], ra["x"], rtol=0, atol=2e-6)
