@@ -15,9 +15,9 @@ limit-equilibrium reference on their polygon sections. Each is
 
 ``--set`` overrides configuration fields (TOML values) of every case, e.g. ``capture_eps=100``
 (no boundary capture: the surface particles keep their stress); the rows carry it as
-``variant``. ``--trial VALUE``: one run at that k (``_ky`` cases) or F (``_fos``), the run one
-bisection trial makes, printed (stands or fails, the motion ratio, the crest's |u|) and nothing
-written.
+``variant``. ``--trial V[,V...]``: one run at each k (``_ky`` cases) or F (``_fos``), the run one
+bisection trial makes, printed (stands or fails, the motion ratio, the crest's and the body's
+RMS |u| at the end) and nothing written.
 
 Writes ``OUT/stability/<case>_dp<dp>/{fos,yield_acc}.json`` + plots and ``OUT/stability.csv``
 (a row per case and spacing, appended as each ends).
@@ -51,7 +51,7 @@ def main(argv=None):
     p.add_argument("--bracket", default=None, help="LO,HI: the bisection's bracket (default: "
                    "each case's own)")
     p.add_argument("--set", default="", help="KEY=VALUE[,KEY=VALUE]: config overrides (TOML values)")
-    p.add_argument("--trial", type=float, default=None, help="one run at this k or F, no bisection")
+    p.add_argument("--trial", default=None, help="V[,V...]: one run at each k or F, no bisection")
     a = p.parse_args(argv)
     import dataclasses
     over = {k.strip(): tomllib.loads(f"v = {v}")["v"]
@@ -81,17 +81,19 @@ def main(argv=None):
                 cfg = dataclasses.replace(cfg, **over)
             if a.trial is not None:
                 import time
-                t0 = time.perf_counter()
-                if case.endswith("fos"):
-                    f, r, ue, _, _ = stability.run_reduced(cfg, opts, a.trial, 8.0, model)
-                else:
-                    from taichi_sph.scenes.model_2d import downslope
-                    down = -1 if model is None else downslope(model)
-                    f, r, ue, _, _ = stability.run_pseudo_static(cfg, opts, a.trial, 1.0, 6.0,
-                                                                 model, down)
-                print(f"{case} dp {dp:g} {variant or 'default'} {a.precision} at {a.trial:g}: "
-                      f"{'fails' if f else 'stands'} (motion ratio {r:.3g}, crest |u| {ue:.4g} m, "
-                      f"{time.perf_counter() - t0:.0f} s)", flush=True)
+                for v in (float(x) for x in a.trial.split(",")):
+                    t0 = time.perf_counter()
+                    if case.endswith("fos"):
+                        f, r, ue, _, d = stability.run_reduced(cfg, opts, v, 8.0, model)
+                    else:
+                        from taichi_sph.scenes.model_2d import downslope
+                        down = -1 if model is None else downslope(model)
+                        f, r, ue, _, d = stability.run_pseudo_static(cfg, opts, v, 1.0, 6.0,
+                                                                     model, down)
+                    print(f"{case} dp {dp:g} {variant or 'default'} {a.precision} at {v:g}: "
+                          f"{'fails' if f else 'stands'} (motion ratio {r:.3g}, crest |u| "
+                          f"{ue:.4g} m, body RMS |u| {d[-1]:.4g} m, "
+                          f"{time.perf_counter() - t0:.0f} s)", flush=True)
                 continue
             lo, hi = BRACKETS[case] if a.bracket is None else map(float, a.bracket.split(","))
             if case.endswith("fos"):
