@@ -328,6 +328,8 @@ def _read_material(src, k, raw):
             if psr is not None and psr > pr:
                 raise t.err("psi_residual", f"the residual dilation angle must not exceed "
                             f"phi_residual = {pr:g}, got {psr:g}")
+            if psr is None and soft == "nonlocal":
+                psr = 0.0           # the softened soil at its critical state, as the scenes
         kw.update(cohesion=c, phi=phi, psi=psi, softening=soft, cohesion_residual=cr,
                   phi_residual=pr, psi_residual=psr)
     t.done()

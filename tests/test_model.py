@@ -80,6 +80,15 @@ def test_given_a_residual_dilation_angle_then_the_solver_material_dilates_to_it(
     assert mc.psi_deg == 30.0 and mc.psi_residual_deg == 0.0 and soft is not None
 
 
+def test_given_softening_without_a_residual_dilation_then_nonlocal_flows_at_constant_volume_and_paper_stays_associated(tmp_path):
+    soft = mdl.load(_bad(tmp_path, "phi = 30.0", "phi = 30.0\nsoftening = \"nonlocal\"\n"
+                         "phi_residual = 20.0")).material("soil")
+    assert soft.psi is None and soft.psi_residual == 0.0      # the scenes' default, too
+    paper = mdl.load(_bad(tmp_path, "phi = 30.0", "phi = 30.0\nsoftening = \"paper\"\n"
+                          "phi_residual = 20.0")).material("soil")
+    assert paper.psi is None and paper.psi_residual is None    # associated, as the paper's
+
+
 def test_given_a_good_model_then_it_reads_with_its_materials_regions_and_probes(tmp_path):
     m = mdl.load(_write(tmp_path, GOOD))
     assert m.name == "block" and m.dp == 1.0 and m.kh == 2.5 and m.method == "cspm"
