@@ -87,3 +87,29 @@ def test_given_the_cell_sort_when_a_creeping_body_is_sorted_mid_run_then_it_move
     for _ in range(n):
         b.step(dt)
     np.testing.assert_allclose(b.snapshot()["x"], ra["x"], rtol=0, atol=2e-6)
+
+
+@pytest.mark.slow
+def test_given_an_f32_slope_stopped_then_resumed_then_it_ends_bitwise_with_its_x_ref_and_du(tmp_path, monkeypatch, ti32):
+    import signal
+    from taichi_sph import runner
+    from taichi_sph.config import RunOptions, SlopeConfig
+    from taichi_sph.scenes import slope_collapse as sc
+    cfg = SlopeConfig(dp=1.0, t_settle=0.2, t_end=1.5, render=False, ky_g=0.5)
+
+    def opts(d):
+        return RunOptions(out=str(tmp_path / d), progress=False, precision="f32")
+    a = sc.run(cfg, opts("a"))
+    calls = {"n": 0}
+
+    def stop():
+        calls["n"] += 1
+        return signal.SIGTERM if calls["n"] > 1500 else None
+    monkeypatch.setattr(runner, "stop_requested", stop)
+    b = sc.run(cfg, opts("b"))
+    assert b["stopped"] is not None
+    monkeypatch.undo()
+    c = sc.run(cfg, opts("b"), resume=tmp_path / "b" / "slope_collapse.h5")
+    assert c["stopped"] is None
+    for k in ("x", "v", "stress", "displacement"):
+        assert np.array_equal(a["final"][k], c["final"][k]), k
