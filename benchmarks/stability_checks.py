@@ -81,13 +81,13 @@ def main(argv=None):
                 cfg = dataclasses.replace(cfg, **over)
             if a.trial is not None:
                 import time
+                from taichi_sph.scenes.model_2d import downslope
+                down = -1 if model is None else downslope(model)
                 for v in (float(x) for x in a.trial.split(",")):
                     t0 = time.perf_counter()
                     if case.endswith("fos"):
                         f, r, ue, _, d = stability.run_reduced(cfg, opts, v, 8.0, model)
                     else:
-                        from taichi_sph.scenes.model_2d import downslope
-                        down = -1 if model is None else downslope(model)
                         f, r, ue, _, d = stability.run_pseudo_static(cfg, opts, v, 1.0, 6.0,
                                                                      model, down)
                     print(f"{case} dp {dp:g} {variant or 'default'} {a.precision} at {v:g}: "

@@ -20,6 +20,7 @@ field is restated by hand; its ``_main`` turns the driver's result into lines of
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from pathlib import Path
@@ -73,6 +74,25 @@ class Scene(Protocol):
         """The headline numbers of an ended run (``OUT/summary.json``), or None for none."""
 
 
+class SceneBase:
+    """The members a scene may leave out: no attributes beside the contract's before or after
+    the run, no plots, no summary.json; a scene class derives from it and writes the rest."""
+
+    static = None
+
+    def start_attrs(self) -> dict:
+        return {}
+
+    def run_attrs(self, res: dict) -> dict:
+        return {}
+
+    def finish(self, res: dict, out: Path) -> None:
+        pass
+
+    def summary(self, res: dict) -> dict | None:
+        return None
+
+
 def stopped_attr(stopped) -> str:
     from .runner import signal_name
     return "" if stopped is None else \
@@ -100,7 +120,7 @@ def drive(scene: Scene, opts, *, checkpoint_every: float | None = None, resume=N
                            config_json=json.dumps(scene.record(opts), default=str))
     attrs.update(scene.start_attrs())
     resumed = Resumed(resume, h5) if resume is not None else None
-    signals = stop_on_signals() if scene.restart else _Nothing()
+    signals = stop_on_signals() if scene.restart else contextlib.nullcontext()
     with signals, RunWriter(h5, scene.scene, attrs, scene.n_particles, scene.dim,
                             frame_fields=scene.frame_fields, static=scene.static) as w:
         if resumed is not None:              # the frames before the checkpoint
@@ -128,14 +148,6 @@ def drive(scene: Scene, opts, *, checkpoint_every: float | None = None, resume=N
         res["summary_path"] = out / "summary.json"
         res["summary_path"].write_text(json.dumps(res["summary"], indent=1, default=_plain))
     return res
-
-
-class _Nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def _plain(v: Any):

@@ -63,6 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import GranularCollapseConfig, RunOptions
+from ..driver import SceneBase
 from ..runner import Progress, add_backend_args, check_finite, cli_main
 from .common import check_particles
 
@@ -373,7 +374,7 @@ def simulate(cfg: GranularCollapseConfig, opts: RunOptions | None = None, writer
                 viscosity_alpha=m["alpha"], viscosity_nu=cfg.viscosity_nu_used)
 
 
-class CollapseRun:
+class CollapseRun(SceneBase):
     """The granular collapse's run as a :class:`taichi_sph.driver.Scene`: ``OUT/NAME.h5`` and
     the deposit PNG (``geometry`` as :func:`build`; a model file's ``config`` is stored beside
     the scene's)."""
@@ -395,9 +396,6 @@ class CollapseRun:
     def record(self, opts):
         return {"scene": self.cfg.to_dict(), "run": opts.to_dict(), **(self.config or {})}
 
-    def start_attrs(self):
-        return {}
-
     def simulate(self, writer, opts, checkpoint_every=None, resume=None):
         res = simulate(self.cfg, opts, writer=writer, progress=opts.progress,
                        geometry=self.geometry, checkpoint_every=checkpoint_every, resume=resume)
@@ -417,9 +415,6 @@ class CollapseRun:
     def finish(self, res, out):
         res["png"] = plot_deposit(res, self.cfg, out / f"{self.name}.png") \
             if self.cfg.png and res["stopped"] is None else None
-
-    def summary(self, res):
-        return None
 
 
 def run(cfg: GranularCollapseConfig, opts: RunOptions, *, geometry: dict | None = None,

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import Ground2DConfig, RunOptions
+from ..driver import SceneBase
 from ..errors import ConfigError
 from ..runner import Progress, add_backend_args, check_finite, cli_main
 from .common import every, load_motion, step_plan
@@ -426,7 +427,7 @@ def writer_fields(cfg):
     return f
 
 
-class GroundRun:
+class GroundRun(SceneBase):
     """The 2D ground's run as a :class:`taichi_sph.driver.Scene`: OUT/NAME.h5 (+ XDMF) and
     OUT/NAME.png. A model file's ground gives its ``site``, ``motion``, ``probes`` and
     ``origin`` (see :func:`simulate`) and its own ``config`` record (stored beside the
@@ -435,7 +436,6 @@ class GroundRun:
     scene = SCENE
     dim = 2
     restart = True
-    static = None
 
     def __init__(self, cfg: Ground2DConfig, *, site: Site | None = None, motion=None,
                  name: str = SCENE, probes: dict | None = None, origin=(0.0, 0.0),
@@ -458,9 +458,6 @@ class GroundRun:
             config["profile"] = self.site.profile.to_dict()
         return config
 
-    def start_attrs(self):
-        return {}
-
     def simulate(self, writer, opts, checkpoint_every=None, resume=None):
         return simulate(self.cfg, opts, writer=writer, progress=opts.progress,
                         motion=self.motion, site=self.site, probes=self.probes,
@@ -481,9 +478,6 @@ class GroundRun:
     def finish(self, res, out):
         res["png"] = plot(res, self.cfg, out, self.name) \
             if res["stopped"] is None and res["frames"] else None
-
-    def summary(self, res):
-        return None
 
 
 def run(cfg: Ground2DConfig, opts: RunOptions, *, site: Site | None = None, motion=None,

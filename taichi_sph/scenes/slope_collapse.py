@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import RunOptions, SlopeConfig
+from ..driver import SceneBase
 from ..errors import NeighbourError
 from ..runner import (Progress, add_backend_args, add_restart_args, check_finite, cli_main,
                       restart_options, resumed_config, stopped_line)
@@ -336,7 +337,7 @@ def simulate(cfg: SlopeConfig, opts: RunOptions, writer=None, on_frame=None, pro
                     else -(n_first - loop["g"]) * dt))
 
 
-class SlopeRun:
+class SlopeRun(SceneBase):
     """The slope's run as a :class:`taichi_sph.driver.Scene`: ``structure`` (default: the
     paper's slope of ``cfg``) to OUT/NAME.h5 (+ .xdmf), the MP4, snapshots at 4 and 8 s, the
     headline probe's displacement plot and summary.json (``summarize(res, motion)``, default
@@ -377,9 +378,6 @@ class SlopeRun:
     def record(self, opts):
         return {"scene": self.cfg.to_dict() if self.config is None else self.config,
                 "run": opts.to_dict(), "motion": self.motion.summary()}
-
-    def start_attrs(self):
-        return {}
 
     def outputs(self, out: Path):
         """(the MP4, the snapshots' time -> PNG)."""

@@ -68,6 +68,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import RunOptions, SoilColumnConfig
+from ..driver import SceneBase
 from ..errors import ConfigError
 from ..runner import Progress, add_backend_args, check_finite, cli_main
 
@@ -414,7 +415,7 @@ def surface_eta(res: dict, fem: dict) -> float:
 
 
 # ------------------------------------------------------------------------------------ run
-class ColumnRun:
+class ColumnRun(SceneBase):
     """The soil column's run as a :class:`taichi_sph.driver.Scene`: ``OUT/soil_column_1d.h5``,
     the FEM reference's eta (and the exact solution's where it applies) stored in it, and the
     Figure 9 replica PNG beside it."""
@@ -463,9 +464,6 @@ class ColumnRun:
 
     def finish(self, res, out):
         res["png"] = plot(res, self.cfg, res["fem"], out / f"{SCENE}.png")
-
-    def summary(self, res):
-        return None
 
 
 def run(cfg: SoilColumnConfig, opts: RunOptions) -> dict:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import RunOptions, WaveBarConfig
+from ..driver import SceneBase
 from ..errors import ConfigError
 from ..runner import Progress, add_backend_args, check_finite, cli_main
 
@@ -124,14 +125,13 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
                 n_particles=ps.n, vmax=float(solver.vmax[None]), x=m["x"])
 
 
-class WaveBarRun:
+class WaveBarRun(SceneBase):
     """The wave bar's run as a :class:`taichi_sph.driver.Scene`: ``OUT/wave_bar_1d.h5`` and a
     PNG beside it."""
 
     scene = name = SCENE
     dim = 1
     restart = False
-    static = None
     frame_fields = {"stress": ((1, 1), np.float64)}
 
     def __init__(self, cfg: WaveBarConfig):
@@ -141,20 +141,11 @@ class WaveBarRun:
     def record(self, opts):
         return {"scene": self.cfg.to_dict(), "run": opts.to_dict()}
 
-    def start_attrs(self):
-        return {}
-
     def simulate(self, writer, opts):
         return simulate(self.cfg, opts, writer=writer, progress=opts.progress)
 
-    def run_attrs(self, res):
-        return {}
-
     def finish(self, res, out):
         res["png"] = plot(res, self.cfg, out / f"{SCENE}.png")
-
-    def summary(self, res):
-        return None
 
 
 def run(cfg: WaveBarConfig, opts: RunOptions) -> dict:
