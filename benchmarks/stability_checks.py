@@ -15,7 +15,8 @@ limit-equilibrium reference on their polygon sections. Each is
 
 ``--set`` overrides configuration fields (TOML values) of every case, e.g. ``capture_eps=100``
 (no boundary capture: the surface particles keep their stress); the rows carry it as
-``variant``. ``--trial V[,V...]``: one run at each k (``_ky`` cases) or F (``_fos``), the run one
+``variant``. ``--sides free-field`` runs the k_y cases on free-field columns instead of rollers
+(the variant ``free_field``). ``--trial V[,V...]``: one run at each k (``_ky`` cases) or F (``_fos``), the run one
 bisection trial makes, printed (stands or fails, the motion ratio, the crest's and the body's
 RMS |u| at the end) and nothing written.
 
@@ -52,6 +53,8 @@ def main(argv=None):
                    "each case's own)")
     p.add_argument("--set", default="", help="KEY=VALUE[,KEY=VALUE]: config overrides (TOML values)")
     p.add_argument("--trial", default=None, help="V[,V...]: one run at each k or F, no bisection")
+    p.add_argument("--sides", default="roller", choices=("roller", "free-field"),
+                   help="the sides of the k_y runs (taichi_sph.stability.run_pseudo_static)")
     a = p.parse_args(argv)
     import dataclasses
     over = {k.strip(): tomllib.loads(f"v = {v}")["v"]
@@ -66,7 +69,9 @@ def main(argv=None):
     new = not table.exists()
     for dp in [float(d) for d in a.dp.split(",")]:
         for case in a.cases.split(","):
-            where = out / "stability" / (f"{case}_dp{dp:g}" + (f"_{variant}" if variant else ""))
+            tag = "_".join(x for x in (variant, "" if a.sides == "roller" or case.endswith(
+                "fos") else "free_field") if x)
+            where = out / "stability" / (f"{case}_dp{dp:g}" + (f"_{tag}" if tag else ""))
             print(f"== {case} dp {dp:g}", flush=True)
             model = None
             if case.startswith("gl"):
@@ -89,8 +94,8 @@ def main(argv=None):
                         f, r, ue, _, d = stability.run_reduced(cfg, opts, v, 8.0, model)
                     else:
                         f, r, ue, _, d = stability.run_pseudo_static(cfg, opts, v, 1.0, 6.0,
-                                                                     model, down)
-                    print(f"{case} dp {dp:g} {variant or 'default'} {a.precision} at {v:g}: "
+                                                                     model, down, a.sides)
+                    print(f"{case} dp {dp:g} {tag or 'default'} {a.precision} at {v:g}: "
                           f"{'fails' if f else 'stands'} (motion ratio {r:.3g}, crest |u| "
                           f"{ue:.4g} m, body RMS |u| {d[-1]:.4g} m, "
                           f"{time.perf_counter() - t0:.0f} s)", flush=True)
@@ -101,10 +106,11 @@ def main(argv=None):
                 row = dict(case=case, dp=dp, sph=d["fos"], lower=d["lower"], upper=d["upper"],
                            lem_bishop=d["lem_fos"], lem_spencer=d["lem_spencer_fos"])
             else:
-                d = stability.yield_acceleration(cfg, opts, where, lower=lo, upper=hi, model=model)
+                d = stability.yield_acceleration(cfg, opts, where, lower=lo, upper=hi, model=model,
+                                                 sides=a.sides)
                 row = dict(case=case, dp=dp, sph=d["ky_g"], lower=d["lower"], upper=d["upper"],
                            lem_bishop=d["lem_ky_g"], lem_spencer="")
-            row["variant"] = variant
+            row["variant"] = tag
             row["rel_diff"] = f"{row['sph'] / row['lem_bishop'] - 1:+.4f}"
             row["published"] = PUBLISHED.get(case, "")
             row["wall_s"] = d["wall_s"]

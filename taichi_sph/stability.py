@@ -8,7 +8,23 @@ the classical method), applied from the geostatic start under gravity alone with
 
 Yield acceleration: the peak strength, ``t_settle`` s of gravity, then a horizontal body force
 k g toward downslope (the slope faces -x: a base acceleration of +k g in the solver's moving
-frame), ramped over ``ramp`` s and held; k_y is the smallest k at which the slope fails.
+frame), ramped over ``ramp`` s and held; k_y is the smallest k at which the slope fails. The
+sides are rollers (``sides = "roller"``, the default: horizontal displacement held at the
+base's, the standard fixities of a pseudo-static finite-element analysis, and the limit-
+equilibrium analysis's held surroundings) or free-field columns (``"free-field"``,
+:mod:`taichi_sph.free_field`, taking over from the rollers when the ramp starts). Under a
+horizontal body force the level ground far from the slope is in simple shear, its horizontal
+displacement growing with height, which rollers forbid: the ground pulls on the roller column
+of the side the slope faces away from, yields in extension at its top, and at fine spacings
+creeps on through the hold (measured on the paper's slope at dp 0.25 m, k = 0.25 g: the body's
+RMS displacement grew by a quarter over the hold, the plastic strain growing within 4 m of
+that side, and the criterion read it as failure). Free-field columns let the far field shear
+(the creep is gone: the body's RMS displacement constant to 1e-6 m over the same hold), but
+they stay elastic and hold the at-rest traction, so once the far field yields (from about
+0.36 g at the base of the paper's slope, K0 state) the side particles slip past them. The two
+bracket the answer; benchmarks/README.md has both.
+Strength reduction keeps the rollers: under gravity
+alone the far field has no lateral strain, which rollers hold exactly.
 
 The criterion (the same for both): the slope *fails* when it keeps moving: when the body's RMS
 displacement D(t) = sqrt(mean_i |u_i|^2) grows over the second half of the window by at least
@@ -39,6 +55,9 @@ from .errors import ConfigError
 
 #: increments of the RMS displacement below this fraction of the domain length are no motion
 NOISE_FLOOR = 1e-6
+
+#: the sides of a pseudo-static run (see the module's docstring)
+SIDES = ("roller", "free-field")
 
 
 def motion_ratio(t, u, floor=0.0):
@@ -128,12 +147,17 @@ def run_reduced(cfg, opts, F: float, t_end: float, model=None):
     return f, r, float(np.linalg.norm(res["hist"]["crest_disp"][-1])), t, d
 
 
-def run_pseudo_static(cfg, opts, k: float, ramp: float, hold: float, model=None, downslope=-1):
+def run_pseudo_static(cfg, opts, k: float, ramp: float, hold: float, model=None, downslope=-1,
+                      sides="roller"):
     """One run with a horizontal body force k g toward downslope (``downslope`` -1: -x, the
     paper's slope; the base then accelerates by +k g in the solver's frame): (failed, ratio,
-    |u|, t, u). ``model``: a model file's structure at its peak strengths."""
+    |u|, t, u). ``model``: a model file's structure at its peak strengths. ``sides``:
+    ``roller`` or ``free-field`` (columns that shear with the far field, from the ramp's
+    start)."""
     from .motion import GroundMotion
-    from .scenes.slope_collapse import simulate
+    from .scenes.slope_collapse import simulate, slope_structure
+    if sides not in SIDES:
+        raise ConfigError(f"sides must be one of {', '.join(SIDES)}, got {sides!r}")
     over = dict(t_end=ramp + hold, pga=None, damping=cfg.settle_damping, render=False)
     st = None
     if model is None:
@@ -141,6 +165,10 @@ def run_pseudo_static(cfg, opts, k: float, ramp: float, hold: float, model=None,
                                 phi_residual=cfg.phi, **over)
     else:
         c, st = _model_case(model, cfg, dict(over, softening="none"), lambda m: m.peak())
+    if sides == "free-field" and (model is None or model.sides != "mirror"):
+        from .free_field import side_columns
+        st = slope_structure(c) if st is None else st
+        st = dataclasses.replace(st, sides=tuple(side_columns(st.x, c.dp)))
     dt = 0.01
     tt = np.arange(int((ramp + hold) / dt) + 3) * dt
     a0 = -downslope * k * cfg.gravity
@@ -252,9 +280,9 @@ def factor_of_safety(cfg, opts, out, lower=1.0, upper=3.0, tol=0.01, t_end=8.0, 
 
 
 def yield_acceleration(cfg, opts, out, lower=0.0, upper=1.0, tol=0.01, ramp=1.0, hold=6.0,
-                       log=print, model=None):
-    """Pseudo-static k_y (in g) on ``cfg`` (or ``model``, as :func:`factor_of_safety`); writes
-    OUT/yield_acc.json and OUT/yield_acc.png."""
+                       log=print, model=None, sides="roller"):
+    """Pseudo-static k_y (in g) on ``cfg`` (or ``model``, as :func:`factor_of_safety`) with
+    ``sides`` (see :func:`run_pseudo_static`); writes OUT/yield_acc.json and OUT/yield_acc.png."""
     from .reference import limit_equilibrium as lem
     if not (0 <= lower < upper):
         raise ConfigError(f"the k bracket must satisfy 0 <= lower < upper, got [{lower}, {upper}]")
@@ -262,18 +290,22 @@ def yield_acceleration(cfg, opts, out, lower=0.0, upper=1.0, tol=0.01, ramp=1.0,
     _positive_opt("tol", tol)
     if ramp < 0:
         raise ConfigError(f"ramp must be >= 0 s, got {ramp}")
+    if sides not in SIDES:
+        raise ConfigError(f"sides must be one of {', '.join(SIDES)}, got {sides!r}")
     sec, d, s = _lem(cfg, model)
     ky = lem.yield_acceleration(sec, method="bishop", direction=d)
     log(f"limit equilibrium (Bishop): k_y = {ky['ky_g']:.4f} g")
     t0 = time.perf_counter()
-    lo, hi, trials = bisect(lambda k: run_pseudo_static(cfg, opts, k, ramp, hold, model, s),
-                            lower, upper, tol, "k", log)
+    lo, hi, trials = bisect(lambda k: run_pseudo_static(cfg, opts, k, ramp, hold, model, s,
+                                                        sides), lower, upper, tol, "k", log)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     doc = dict(ky_g=0.5 * (lo + hi), lower=lo, upper=hi,
                criterion=_criterion(f"{cfg.t_settle:g} s of gravity, then k g toward downslope "
                                     f"ramped over {ramp:g} s and held {hold:g} s (judged over the "
-                                    f"hold), damping {cfg.settle_damping:g} 1/s"),
+                                    f"hold), damping {cfg.settle_damping:g} 1/s, {sides} "
+                                    f"sides"),
+               sides=sides,
                lem_ky_g=ky["ky_g"], lem_method="simplified Bishop, circular search",
                dp=cfg.dp, kh=cfg.kh, method=cfg.method, trials=trials,
                wall_s=round(time.perf_counter() - t0, 1), config=_config(cfg, model))
@@ -315,6 +347,10 @@ def _kind_args(p, kind):
         g.add_argument("--upper", type=float, default=1.0, help="k bracket [g]: fails here")
         g.add_argument("--ramp", type=float, default=1.0, help="ramp of the body force [s]")
         g.add_argument("--hold", type=float, default=6.0, help="hold of the body force [s]")
+        g.add_argument("--sides", default="roller", choices=SIDES,
+                       help="the sides under the body force: roller (the default: held at the "
+                            "base's displacement) or free-field (columns shearing with the far "
+                            "field)")
     g.add_argument("--tol", type=float, default=0.01, help="half-width of the final bracket")
 
 
@@ -352,7 +388,8 @@ def _cli(kind, argv):
         if not any(x == "--out" or x.startswith("--out=") for x in argv):
             argv += ["--out", f"renders/{name}"]
         cfg, opts, a = config_from_args(p, argv, SlopeConfig, sc.FLAGS,
-                                        ignore=("lower", "upper", "window", "ramp", "hold", "tol"))
+                                        ignore=("lower", "upper", "window", "ramp", "hold", "tol",
+                                                "sides"))
         opts = dataclasses.replace(opts, progress=False)
     else:
         raise ConfigError(f"{kind} works on the slope_collapse scene or a model file (.toml), "
@@ -365,7 +402,7 @@ def _cli(kind, argv):
               f"{doc['lem_fos']:.3f}; wrote {Path(opts.out) / 'fos.json'}")
     else:
         doc = yield_acceleration(cfg, opts, opts.out, a.lower, a.upper, a.tol, a.ramp, a.hold,
-                                 model=model)
+                                 model=model, sides=a.sides)
         print(f"k_y (pseudo-static, dp {cfg.dp:g} m) = {doc['ky_g']:.3f} g in "
               f"[{doc['lower']:.3f}, {doc['upper']:.3f}]; limit equilibrium (Bishop) "
               f"{doc['lem_ky_g']:.3f} g; wrote {Path(opts.out) / 'yield_acc.json'}")

@@ -385,3 +385,19 @@ def test_given_bad_section_parts_then_value_error_says_which():
         le.layered_section(surface, [(None, _soil()), (1.0, _soil()), (1.5, _soil())], 0.0)
     with pytest.raises(ValueError, match="method"):
         le.critical_circle(package_slope(), method="janbu")
+
+
+def test_given_a_level_ground_then_its_seismic_coefficients_are_the_hand_values():
+    """Sand (c = 0, phi = 30 deg, K0 = 0.5): sliding on the base at tan 30 = 0.577, the lower
+    bound sin 30 = 0.5, first yield sqrt(0.375^2 - 0.25^2) = 0.2795; clay (phi = 0, c / (gamma
+    H) = 0.25) at 0.25 for both bounds, and already at yield at rest with K0 = 0.5."""
+    sand = le.level_ground_yield(0.0, 30.0, 18e3, 12.0, k0=0.5)
+    assert sand["translation_g"] == pytest.approx(math.tan(math.radians(30)), rel=1e-12)
+    assert sand["lower_g"] == pytest.approx(0.5, rel=1e-12)
+    assert sand["onset_g"] == pytest.approx(math.sqrt(0.375 ** 2 - 0.25 ** 2), rel=1e-12)
+    clay = le.level_ground_yield(50e3, 0.0, 20e3, 10.0, k0=0.5)
+    assert clay["translation_g"] == pytest.approx(0.25) and clay["lower_g"] == pytest.approx(0.25)
+    assert clay["onset_g"] == 0.0
+    assert "onset_g" not in le.level_ground_yield(50e3, 0.0, 20e3, 10.0)
+    with pytest.raises(ValueError, match="depth"):
+        le.level_ground_yield(50e3, 20.0, 20e3, 0.0)

@@ -141,3 +141,47 @@ def test_given_a_slope_config_file_then_its_geometry_reaches_the_fos_reference(t
     fos = lem.critical_circle(lem_section(cfg), method="bishop")["fos"]
     assert fos == pytest.approx(1.38, rel=0.02)
 
+
+
+@pytest.mark.parametrize("sides", ["free-field", "roller"])
+def test_given_a_horizontal_body_force_then_free_field_sides_shear_with_the_far_field(
+        ti64, monkeypatch, sides):
+    """Under k g toward -x the level ground behind the crest is in simple shear: at height y it
+    moves by -k rho g * integral_0^y (H - s) / G(s) ds (elastic; foundation and slope layers),
+    which the free-field columns let the right-hand side do and rollers (held at the base's
+    displacement) do not. The paper's slope at dp 1 m, k = 0.1 g (far inside its k_y), the side
+    column from the base to two rows under the top (the stress-free surface rows lag: the top
+    particle moves 1.23 times the column's), compared as the least-squares scale of the
+    analytic profile onto it (row by row the particles scatter about it by up to a third of
+    their small displacements near the base)."""
+    from taichi_sph import stability
+    from taichi_sph.config import RunOptions, SlopeConfig
+    last = {}
+
+    class Monitor(stability._BodyMonitor):
+        def __call__(self, t, snap):
+            super().__call__(t, snap)
+            last["x"], last["u"] = snap["x"].copy(), snap["displacement"].copy()
+    monkeypatch.setattr(stability, "_BodyMonitor", Monitor)
+    cfg = SlopeConfig(dp=1.0, render=False)
+    k = 0.1
+    f, r, _, _, _ = stability.run_pseudo_static(cfg, RunOptions(progress=False), k, 1.0, 2.0,
+                                                sides=sides)
+    assert not f
+    H, hf = cfg.foundation_height + cfg.slope_height, cfg.foundation_height
+    Gf, Gs = cfg.density * cfg.vs_foundation ** 2, cfg.density * cfg.vs_slope ** 2
+    x0 = last["x"] - last["u"]
+    col = np.flatnonzero(x0[:, 0] > x0[:, 0].max() - 1e-3)
+    col = col[np.argsort(x0[col, 1])]
+    y = x0[col, 1]
+    keep = (y > 0.5 * cfg.dp) & (y < H - 1.5 * cfg.dp)
+    lo = np.minimum(y, hf)
+    shear = (H * lo - 0.5 * lo ** 2) / Gf + np.where(
+        y > hf, (H * (y - hf) - 0.5 * (y ** 2 - hf ** 2)) / Gs, 0.0)   # integral (H - s) / G
+    expected = -k * cfg.density * cfg.gravity * shear[keep]
+    ux = last["u"][col[keep], 0]
+    scale = float(ux @ expected / (expected @ expected))    # least-squares fit of the profile
+    if sides == "free-field":
+        assert abs(scale - 1.0) < 0.1, (scale, ux, expected)
+    else:
+        assert abs(scale) < 0.01, (scale, ux, expected)

@@ -85,6 +85,8 @@ vectorised), then refines the best few distinct circles with Nelder-Mead (restar
 stops improving); radii that would cut the base are projected onto tangency.
 :func:`yield_acceleration` finds ``k_y`` with ``min_circles F(k_y) = 1`` by Brent's method, each
 evaluation a full search seeded with the previous critical circle.
+:func:`level_ground_yield` gives, in closed form, the coefficients at which the far field of a
+slope model (a laterally infinite level ground on the rigid base) itself yields and fails.
 """
 from __future__ import annotations
 
@@ -98,7 +100,7 @@ from scipy import optimize
 __all__ = [
     "Soil", "Section", "InadmissibleCircle", "homogeneous_slope", "layered_section",
     "polygon_section", "mirror_section", "bishop_fos", "spencer_fos", "critical_circle",
-    "yield_acceleration",
+    "yield_acceleration", "level_ground_yield",
 ]
 
 
@@ -938,3 +940,39 @@ def yield_acceleration(section, method="bishop", *, k_max=1.0, xtol=1e-5, **sear
     return dict(ky_g=float(ky), ky_direct_g=ky_direct, fos_static=fs0, fos_at_ky=r["fos"],
                 xc=r["xc"], yc=r["yc"], R=r["R"], method=method, n_evaluated=state["n"],
                 n_searches=len(cache))
+
+
+def level_ground_yield(c, phi_deg, gamma, depth, k0=None) -> dict:
+    """Horizontal seismic coefficients [g] of a laterally infinite level ground of one soil
+    (cohesion ``c`` [Pa], friction ``phi_deg``, unit weight ``gamma`` [N/m^3], no pore pressure)
+    on a rigid base ``depth`` [m] below its surface, under a uniform horizontal body force
+    k_h W: the far field of a slope model whose sides are far from the slope. Equilibrium fixes
+    sigma_v = gamma z and tau = k_h gamma z at depth z; each coefficient is smallest at the
+    base (c >= 0), where it is taken:
+
+    * ``translation_g`` = tan(phi) + c / (gamma H): the ground slides as a rigid block on the
+      base (tau = c + sigma_v tan phi; the limit-equilibrium block, and the upper bound of the
+      associated flow rule);
+    * ``lower_g`` = sin(phi) + c cos(phi) / (gamma H): up to it the stress field with
+      sigma_h = sigma_v is everywhere within the Mohr-Coulomb surface (a lower bound; the
+      collapse coefficient of a non-dilating layer, Davis 1968);
+    * ``onset_g`` (with ``k0``, the at-rest ratio sigma_h / sigma_v the ground starts from):
+      the first yield, where the Mohr circle of (sigma_v, K0 sigma_v, tau) touches the surface,
+      sqrt((c cos(phi) / (gamma H) + (1 + K0) / 2 sin(phi))^2 - ((1 - K0) / 2)^2) (0 when the
+      at-rest state is already at yield).
+    """
+    c = _finite("c", c)
+    phi = math.radians(_finite("phi_deg", phi_deg))
+    gamma = _finite("gamma", gamma)
+    depth = _finite("depth", depth)
+    if c < 0 or not (0 <= phi < 0.5 * math.pi) or gamma <= 0 or depth <= 0:
+        raise ValueError(f"need c >= 0, 0 <= phi < 90 deg, gamma > 0, depth > 0; got c={c}, "
+                         f"phi={phi_deg}, gamma={gamma}, depth={depth}")
+    s = gamma * depth
+    out = dict(translation_g=math.tan(phi) + c / s,
+               lower_g=math.sin(phi) + c * math.cos(phi) / s)
+    if k0 is not None:
+        k0 = _finite("k0", k0)
+        r = c * math.cos(phi) / s + 0.5 * (1.0 + k0) * math.sin(phi)
+        out["onset_g"] = math.sqrt(max(r * r - (0.5 * (1.0 - k0)) ** 2, 0.0))
+    return out
