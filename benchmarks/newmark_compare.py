@@ -11,6 +11,17 @@ limit-equilibrium reference (simplified Bishop, peak strength) -- see
 
     python benchmarks/newmark_compare.py [--dp 1.0] [--pga 1.0,1.4] [--records NAME,...]
 
+Beside it, the decoupled analysis (Makdisi & Seed 1978; Bray & Rathje 1998): the same slope
+run elastic (the strength out of reach) under the same motion gives the average horizontal
+acceleration of the mass above the critical circle at k_y (the limit-equilibrium reference's;
+particles at their settled positions), k_avg(t) = d<v_x>/dt + a_base(t), sampled every 5 ms;
+the rigid block slides on k_avg instead of the base motion. It measures what the slope's own
+response (amplification) adds to the rigid-block estimate; ``hea_max_g`` is max |k_avg|. The
+elastic run's damping is the runs' own (0.2 1/s, mass-proportional: 0.4 % of critical at the
+slope's period 4H/Vs = 0.24 s) and, in ``newmark_decoupled5_m``, 5 % of critical at that
+period (c = 4 pi zeta / Ts = 2.6 1/s; 5 % is chosen, a small-strain soil damping: the two
+columns show how much the answer moves with it).
+
 Records: the packaged Kobe NIS090 and ``../shared/motions/suite/*.csv`` (``--records`` picks by
 substring). Writes ``OUT/newmark_compare.csv`` (appended as each run ends) and
 ``OUT/newmark_compare.png``.
@@ -45,6 +56,50 @@ def records(names, suite=SUITE):
     return out
 
 
+#: sampling interval of the sliding mass's average acceleration [s]
+HEA_DT = 0.005
+
+
+#: the damping ratio at the slope's period of the second decoupled column (chosen)
+HEA_ZETA = 0.05
+
+
+def sliding_mass_acceleration(cfg, motion, circle, opts, damping=None):
+    """(t, k_avg [g]) of the mass above ``circle`` = (xc, yc, R) in an elastic run of cfg's
+    slope under ``motion`` (t from the start of the shaking), with ``damping`` [1/s] (None:
+    cfg's)."""
+    import dataclasses
+    from taichi_sph.reference import newmark as nm
+    from taichi_sph.scenes.slope_collapse import simulate
+    big = 1e15                                    # Pa: a strength no stress here reaches
+    ecfg = dataclasses.replace(cfg, softening="none", cohesion=big, cohesion_residual=big,
+                               frame_dt=HEA_DT,
+                               damping=cfg.damping if damping is None else damping)
+    xc, yc, R = circle
+    t, vx, inside = [], [], []
+
+    def on_frame(tt, snap):
+        if not inside:
+            x0 = snap["x"] - snap["displacement"]
+            inside.append(np.hypot(x0[:, 0] - xc, x0[:, 1] - yc) < R)
+        t.append(tt)
+        vx.append(float(snap["v"][inside[0], 0].mean()))
+    simulate(ecfg, opts, motion=motion, on_frame=on_frame)
+    t, vx = np.asarray(t), np.asarray(vx)
+    tm = np.arange(len(motion.acc)) * motion.dt
+    a_base = np.interp(t, tm, np.asarray(motion.acc), right=0.0)
+    return t, (np.gradient(vx, t) + a_base) / nm.G
+
+
+def decoupled_newmark(t, k_avg, ky):
+    """Rigid-block Newmark on the sliding mass's average acceleration (resampled to HEA_DT,
+    padded with 10 s of quiet)."""
+    from taichi_sph.reference import newmark as nm
+    tt = np.arange(0.0, t[-1] + 1e-12, HEA_DT)
+    acc = np.concatenate([np.interp(tt, t, k_avg), np.zeros(int(10.0 / HEA_DT))])
+    return float(nm.rigid_block(acc, HEA_DT, ky, downslope=-1)["displacement_m"])
+
+
 def plot(rows, png):
     import matplotlib
     matplotlib.use("Agg")
@@ -61,6 +116,14 @@ def plot(rows, png):
     ax.plot(xx, xx, "k-", lw=0.8)
     ax.loglog(np.maximum(nm, floor), np.maximum(sph, floor), "o", color="C0",
               label="SPH vs rigid-block Newmark")
+    if rows and "newmark_decoupled_m" in rows[0]:
+        dec = np.array([float(r["newmark_decoupled_m"]) for r in rows])
+        ax.loglog(np.maximum(dec, floor), np.maximum(sph, floor), "D", color="C3", mfc="none",
+                  label="SPH vs decoupled Newmark (elastic slope, 0.2 1/s damping)")
+    if rows and "newmark_decoupled5_m" in rows[0]:
+        dec5 = np.array([float(r["newmark_decoupled5_m"]) for r in rows])
+        ax.loglog(np.maximum(dec5, floor), np.maximum(sph, floor), "D", color="C4",
+                  label=f"SPH vs decoupled Newmark (elastic slope, {100 * HEA_ZETA:g} % damping)")
     ax.loglog(np.maximum(jib, floor), np.maximum(sph, floor), "^", color="C1", mfc="none",
               label="SPH vs Jibson (2007) eq. 6 median (band: $\\pm\\sigma$)")
     for j, s in zip(jib, sph):
@@ -121,8 +184,11 @@ def main(argv=None):
     from taichi_sph.scenes.slope_collapse import newmark_estimates, shaking_motion, simulate
     from taichi_sph.stability import lem_section
     backend.init("cpu", a.threads, a.precision)
-    ky = lem.yield_acceleration(lem_section(SlopeConfig()), method="bishop")["ky_g"]
-    print(f"k_y (Bishop, peak strength) = {ky:.4f} g", flush=True)
+    lky = lem.yield_acceleration(lem_section(SlopeConfig()), method="bishop")
+    ky = lky["ky_g"]
+    circle = (lky["xc"], lky["yc"], lky["R"])
+    print(f"k_y (Bishop, peak strength) = {ky:.4f} g, critical circle centre ({circle[0]:.2f}, "
+          f"{circle[1]:.2f}) m, R {circle[2]:.2f} m", flush=True)
     new = not path.exists()
     for rec in records(a.records, a.suite):
         for pga in [float(v) for v in a.pga.split(",")]:
@@ -131,12 +197,20 @@ def main(argv=None):
                               motion_units=None if rec is None else "g")
             motion = shaking_motion(cfg)
             t0 = time.perf_counter()
-            res = simulate(cfg, RunOptions(precision=a.precision, progress=False), motion=motion)
+            opts = RunOptions(precision=a.precision, progress=False)
+            res = simulate(cfg, opts, motion=motion)
             d = res["hist"]["crest_disp"][-1]
             nm = newmark_estimates(cfg, motion)
+            th, k_avg = sliding_mass_acceleration(cfg, motion, circle, opts)
+            dec = decoupled_newmark(th, k_avg, ky)
+            c5 = 4.0 * np.pi * HEA_ZETA / nm["ts_s"]
+            th5, k5 = sliding_mass_acceleration(cfg, motion, circle, opts, damping=c5)
+            dec5 = decoupled_newmark(th5, k5, ky)
             row = dict(record=motion.name, pga_g=pga, dp=a.dp, ky_g=round(ky, 4),
                        sph_crest_m=f"{float(np.hypot(*d)):.4f}", sph_dx_m=f"{d[0]:.4f}",
                        newmark_rigid_m=f"{nm['newmark_rigid_m']:.4f}",
+                       newmark_decoupled_m=f"{dec:.4f}", hea_max_g=f"{np.abs(k_avg).max():.3f}",
+                       newmark_decoupled5_m=f"{dec5:.4f}", hea5_max_g=f"{np.abs(k5).max():.3f}",
                        jibson_eq6_m=f"{nm['jibson_2007_m'].get('eq6', float('nan')):.4f}",
                        bray_travasarou_m=f"{nm.get('bray_travasarou_2007_m', float('nan')):.4f}",
                        arias_m_s=f"{nm['arias_m_s']:.3f}", magnitude=nm["magnitude"],
