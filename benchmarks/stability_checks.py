@@ -15,7 +15,8 @@ limit-equilibrium reference on their polygon sections. Each is
 
 ``--set`` overrides configuration fields (TOML values) of every case, e.g. ``capture_eps=100``
 (no boundary capture: the surface particles keep their stress); the rows carry it as
-``variant``. ``--sides free-field`` runs the k_y cases on free-field columns instead of rollers
+``variant``. ``--keep`` (with ``--trial``) keeps each trial's frames for a look at where it
+moved. ``--sides free-field`` runs the k_y cases on free-field columns instead of rollers
 (the variant ``free_field``). ``--trial V[,V...]``: one run at each k (``_ky`` cases) or F (``_fos``), the run one
 bisection trial makes, printed (stands or fails, the motion ratio, the crest's and the body's
 RMS |u| at the end) and nothing written.
@@ -53,6 +54,9 @@ def main(argv=None):
                    "each case's own)")
     p.add_argument("--set", default="", help="KEY=VALUE[,KEY=VALUE]: config overrides (TOML values)")
     p.add_argument("--trial", default=None, help="V[,V...]: one run at each k or F, no bisection")
+    p.add_argument("--keep", action="store_true", help="with --trial: keep each trial's "
+                   "frames (t, settled positions x0, displacement u, plastic strain) in "
+                   "OUT/trials/CASE_dpDP[_VARIANT]_V.npz")
     p.add_argument("--sides", default="roller", choices=("roller", "free-field"),
                    help="the sides of the k_y runs (taichi_sph.stability.run_pseudo_static)")
     a = p.parse_args(argv)
@@ -90,11 +94,27 @@ def main(argv=None):
                 down = -1 if model is None else downslope(model)
                 for v in (float(x) for x in a.trial.split(",")):
                     t0 = time.perf_counter()
+                    frames = []
+
+                    def keep(t, snap):
+                        frames.append((t, snap["x"] - snap["displacement"],
+                                       snap["displacement"].copy(),
+                                       snap["plastic_strain"].copy()))
+                    keep = keep if a.keep else None
                     if case.endswith("fos"):
-                        f, r, ue, _, d = stability.run_reduced(cfg, opts, v, 8.0, model)
+                        f, r, ue, _, d = stability.run_reduced(cfg, opts, v, 8.0, model, keep)
                     else:
                         f, r, ue, _, d = stability.run_pseudo_static(cfg, opts, v, 1.0, 6.0,
-                                                                     model, down, a.sides)
+                                                                     model, down, a.sides, keep)
+                    if a.keep:
+                        import numpy as np
+                        (out / "trials").mkdir(parents=True, exist_ok=True)
+                        npz = out / "trials" / f"{where.name}_{v:g}.npz"
+                        np.savez_compressed(npz, t=np.array([q[0] for q in frames]),
+                                            x0=frames[0][1], u=np.array([q[2] for q in frames]),
+                                            plastic_strain=np.array([q[3] for q in frames]),
+                                            rms_u=d)
+                        print(f"kept the frames in {npz}")
                     print(f"{case} dp {dp:g} {tag or 'default'} {a.precision} at {v:g}: "
                           f"{'fails' if f else 'stands'} (motion ratio {r:.3g}, crest |u| "
                           f"{ue:.4g} m, body RMS |u| {d[-1]:.4g} m, "

@@ -104,15 +104,19 @@ def _crest_history(res):
 
 class _BodyMonitor:
     """The body's RMS displacement sqrt(mean_i |u_i|^2) at each frame: the motion of the
-    sliding mass, which a single surface particle ravelling off the crest does not decide."""
+    sliding mass, which a single surface particle ravelling off the crest does not decide.
+    ``also``: a callable on_frame(t, snap) called after it (None: none)."""
 
-    def __init__(self):
+    def __init__(self, also=None):
         self.t, self.d = [], []
+        self.also = also
 
     def __call__(self, t, snap):
         u = snap["displacement"]
         self.t.append(t)
         self.d.append(float(np.sqrt((u * u).sum(axis=1).mean())))
+        if self.also is not None:
+            self.also(t, snap)
 
     def history(self):
         return np.asarray(self.t), np.asarray(self.d)
@@ -128,9 +132,10 @@ def _model_case(model, cfg, over, materials):
     return c, dataclasses.replace(model_2d.structure(m, c), dashpot=None, sides=None)
 
 
-def run_reduced(cfg, opts, F: float, t_end: float, model=None):
+def run_reduced(cfg, opts, F: float, t_end: float, model=None, on_frame=None):
     """One gravity run at strength reduction F: (failed, ratio, final |u|, t, u). ``model``: a
-    model file's structure (every material's peak strength reduced), else the slope of cfg."""
+    model file's structure (every material's peak strength reduced), else the slope of cfg;
+    ``on_frame(t, snap)``: called at each frame (e.g. to keep the fields)."""
     from .motion import GroundMotion
     from .scenes.slope_collapse import simulate
     over = dict(t_settle=0.0, t_end=t_end, pga=None, damping=cfg.settle_damping, render=False)
@@ -140,7 +145,7 @@ def run_reduced(cfg, opts, F: float, t_end: float, model=None):
     else:
         c, st = _model_case(model, cfg, dict(over, softening="none"), lambda m: m.reduced(F))
     quiet = GroundMotion(acc=np.zeros(int(t_end / 0.01) + 3), dt=0.01, name="none")
-    mon = _BodyMonitor()
+    mon = _BodyMonitor(on_frame)
     res = simulate(c, opts, motion=quiet, on_frame=mon, structure=st)
     t, d = mon.history()
     f, r = fails(t, d, NOISE_FLOOR * cfg.length)
@@ -148,12 +153,12 @@ def run_reduced(cfg, opts, F: float, t_end: float, model=None):
 
 
 def run_pseudo_static(cfg, opts, k: float, ramp: float, hold: float, model=None, downslope=-1,
-                      sides="roller"):
+                      sides="roller", on_frame=None):
     """One run with a horizontal body force k g toward downslope (``downslope`` -1: -x, the
     paper's slope; the base then accelerates by +k g in the solver's frame): (failed, ratio,
     |u|, t, u). ``model``: a model file's structure at its peak strengths. ``sides``:
     ``roller`` or ``free-field`` (columns that shear with the far field, from the ramp's
-    start)."""
+    start); ``on_frame(t, snap)``: called at each frame."""
     from .motion import GroundMotion
     from .scenes.slope_collapse import simulate, slope_structure
     if sides not in SIDES:
@@ -173,7 +178,7 @@ def run_pseudo_static(cfg, opts, k: float, ramp: float, hold: float, model=None,
     tt = np.arange(int((ramp + hold) / dt) + 3) * dt
     a0 = -downslope * k * cfg.gravity
     acc = a0 * np.minimum(tt / ramp, 1.0) if ramp > 0 else np.full_like(tt, a0)
-    mon = _BodyMonitor()
+    mon = _BodyMonitor(on_frame)
     res = simulate(c, opts, motion=GroundMotion(acc=acc, dt=dt, name=f"k={k:g}"), on_frame=mon,
                    structure=st)
     t, d = mon.history()

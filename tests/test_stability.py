@@ -145,7 +145,7 @@ def test_given_a_slope_config_file_then_its_geometry_reaches_the_fos_reference(t
 
 @pytest.mark.parametrize("sides", ["free-field", "roller"])
 def test_given_a_horizontal_body_force_then_free_field_sides_shear_with_the_far_field(
-        ti64, monkeypatch, sides):
+        ti64, sides):
     """Under k g toward -x the level ground behind the crest is in simple shear: at height y it
     moves by -k rho g * integral_0^y (H - s) / G(s) ds (elastic; foundation and slope layers),
     which the free-field columns let the right-hand side do and rollers (held at the base's
@@ -158,15 +158,12 @@ def test_given_a_horizontal_body_force_then_free_field_sides_shear_with_the_far_
     from taichi_sph.config import RunOptions, SlopeConfig
     last = {}
 
-    class Monitor(stability._BodyMonitor):
-        def __call__(self, t, snap):
-            super().__call__(t, snap)
-            last["x"], last["u"] = snap["x"].copy(), snap["displacement"].copy()
-    monkeypatch.setattr(stability, "_BodyMonitor", Monitor)
+    def keep(t, snap):
+        last["x"], last["u"] = snap["x"].copy(), snap["displacement"].copy()
     cfg = SlopeConfig(dp=1.0, render=False)
     k = 0.1
     f, r, _, _, _ = stability.run_pseudo_static(cfg, RunOptions(progress=False), k, 1.0, 2.0,
-                                                sides=sides)
+                                                sides=sides, on_frame=keep)
     assert not f
     H, hf = cfg.foundation_height + cfg.slope_height, cfg.foundation_height
     Gf, Gs = cfg.density * cfg.vs_foundation ** 2, cfg.density * cfg.vs_slope ** 2
