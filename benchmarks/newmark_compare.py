@@ -110,7 +110,9 @@ def plot(rows, png):
     jib = np.array([float(r["jibson_eq6_m"]) for r in rows])
     bt = np.array([float(r["bray_travasarou_m"] or "nan") for r in rows])
     floor = 1e-3
-    lo, hi = floor, max(3.0, np.nanmax([nm.max(), sph.max()]) * 2)
+    dec_all = [float(r[k]) for r in rows for k in ("newmark_decoupled_m", "newmark_decoupled5_m")
+               if r.get(k)]
+    lo, hi = floor, max(3.0, np.nanmax([nm.max(), sph.max(), *dec_all]) * 2)
     xx = np.logspace(np.log10(lo), np.log10(hi), 10)
     ax.fill_between(xx, xx / 3, xx * 3, color="0.9", label="factor of 3")
     ax.plot(xx, xx, "k-", lw=0.8)
