@@ -21,10 +21,10 @@ RMS displacement grew by a quarter over the hold, the plastic strain growing wit
 that side, and the criterion read it as failure). Free-field columns let the far field shear
 (the creep is gone: the body's RMS displacement constant to 1e-6 m over the same hold), but
 they stay elastic and hold the at-rest traction, so once the far field yields (from about
-0.36 g at the base of the paper's slope, K0 state) the side particles slip past them. The two
-bracket the answer; benchmarks/README.md has both.
-Strength reduction keeps the rollers: under gravity
-alone the far field has no lateral strain, which rollers hold exactly.
+0.36 g at the base of the paper's slope, K0 state) the side particles slip past them. Neither
+is the limit-equilibrium picture (the ground around the sliding mass rigid); benchmarks/
+README.md, "The sides under the body force", has k_y with both. Strength reduction keeps the
+rollers: under gravity alone the far field has no lateral strain, which rollers hold exactly.
 
 The criterion (the same for both): the slope *fails* when it keeps moving: when the body's RMS
 displacement D(t) = sqrt(mean_i |u_i|^2) grows over the second half of the window by at least
