@@ -180,3 +180,51 @@ def test_given_a_checkpoint_entry_the_solver_lacks_then_restoring_it_is_refused_
         scatter(objs, {"solver.P": np.zeros((3, 2, 2))}, {})
     with pytest.raises(TaichiSPHError, match="'solver._need_bin' is no part"):
         scatter(objs, {}, {"solver._need_bin": True})
+
+
+def test_given_a_soil_column_stopped_then_resumed_then_it_ends_bitwise(tmp_path, monkeypatch,
+                                                                       ti64):
+    """The 1D column checks for a signal between its launches (a tenth of the run each):
+    stopped after three, it keeps a checkpoint and a readable file; resumed, its frames and
+    probes equal the uninterrupted run's to the bit, the FEM's eta with them."""
+    from taichi_sph.config import SoilColumnConfig
+    from taichi_sph.io.checkpoint import read as read_checkpoint
+    from taichi_sph.scenes import soil_column_1d as col
+    cfg = SoilColumnConfig(dp=0.5, t_end=12.0)
+    a = col.run(cfg, RunOptions(out=str(tmp_path / "a"), progress=False))
+    assert a["stopped"] is None
+    _stop_after(monkeypatch, 3)
+    b = col.run(cfg, RunOptions(out=str(tmp_path / "b"), progress=False))
+    monkeypatch.undo()
+    h5 = tmp_path / "b" / "soil_column_1d.h5"
+    assert b["stopped"]["signal"] == signal.SIGTERM and 0 < b["stopped"]["step"] < a["n_steps"]
+    stopped = read_run(h5)
+    assert stopped.attrs["n_steps"] == b["stopped"]["step"]
+    assert stopped.attrs["stopped"].startswith("SIGTERM at t = ")
+    assert read_checkpoint(h5)[2]["loop"]["step"] == b["stopped"]["step"]
+    assert not (tmp_path / "b" / "summary.json").exists() and b["png"] is None
+    c = col.run(cfg, RunOptions(out=str(tmp_path / "b"), progress=False), resume=h5)
+    assert c["stopped"] is None and c["n_steps"] == a["n_steps"]
+    _same_run(read_run(tmp_path / "a" / "soil_column_1d.h5"), read_run(h5))
+    assert c["eta"] == a["eta"]
+
+
+def test_given_a_wave_bar_stopped_then_resumed_then_it_ends_bitwise(tmp_path, monkeypatch, ti64):
+    """The bar checks for a signal between its launches (a fiftieth of the run each, and up to
+    each frame): stopped, it keeps a checkpoint; resumed, frames and probes equal the
+    uninterrupted run's to the bit, and the plot has every frame."""
+    from taichi_sph.config import WaveBarConfig
+    from taichi_sph.scenes import wave_bar_1d as bar
+    t_end = WaveBarConfig().t_end
+    cfg = WaveBarConfig(frame_times=tuple(float(t) for t in np.linspace(0.0, t_end, 5)))
+    a = bar.run(cfg, RunOptions(out=str(tmp_path / "a"), progress=False))
+    _stop_after(monkeypatch, 20)
+    b = bar.run(cfg, RunOptions(out=str(tmp_path / "b"), progress=False))
+    monkeypatch.undo()
+    h5 = tmp_path / "b" / "wave_bar_1d.h5"
+    assert b["stopped"]["signal"] == signal.SIGTERM and 0 < b["stopped"]["step"] < a["n_steps"]
+    assert read_run(h5).attrs["n_steps"] == b["stopped"]["step"] and b["png"] is None
+    c = bar.run(cfg, RunOptions(out=str(tmp_path / "b"), progress=False), resume=h5)
+    assert c["stopped"] is None and c["n_steps"] == a["n_steps"]
+    _same_run(read_run(tmp_path / "a" / "wave_bar_1d.h5"), read_run(h5))
+    assert len(c["frames"]["t"]) == len(a["frames"]["t"]) and c["png"].exists()

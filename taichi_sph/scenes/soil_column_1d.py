@@ -301,17 +301,28 @@ def _frame_steps(cfg, inputs, dt, n_steps):
 
 
 def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
-             progress: bool = False, profile=None, motion=None, inputs: ColumnInputs | None = None
-             ) -> dict:
+             progress: bool = False, profile=None, motion=None, inputs: ColumnInputs | None = None,
+             checkpoint_every: float | None = None, resume=None) -> dict:
     """Run the column (backend already initialised); returns frames, probes and timings as
     NumPy (frames also streamed to ``writer``). ``profile``/``motion`` override the config's
-    files (objects of :mod:`taichi_sph.soil_profile` / :mod:`taichi_sph.motion`)."""
+    files (objects of :mod:`taichi_sph.soil_profile` / :mod:`taichi_sph.motion`).
+
+    The steps run in launches of many steps (a tenth of the run, a hundredth with
+    ``progress``, and up to each frame); between launches the run keeps its full state in
+    ``writer``'s file every ``checkpoint_every`` seconds of wall time, and stops on
+    SIGTERM/SIGINT (under :class:`taichi_sph.runner.stop_on_signals`) with a checkpoint;
+    ``resume``: (arrays, scalars, meta) of a checkpoint to continue from
+    (:func:`taichi_sph.io.checkpoint.read`). A resumed run's ``frames`` hold the frames from
+    the checkpoint on (the file holds them all)."""
     import taichi as ti
+    from ..io import checkpoint as _ckpt
+    from ..runner import stop_requested
     if inputs is None:
         inputs = load_inputs(cfg, profile, motion)
     t_build = time.perf_counter()
     m = build(cfg, inputs)
     ps, solver, dt, n_steps = m["ps"], m["solver"], m["dt"], m["n_steps"]
+    objs = dict(ps=ps, grid=m["grid"], ops=m["ops"], solver=solver)
     tab = input_tables(inputs, dt, n_steps)
     load = np.zeros_like(tab["t"])                  # stress-free surface
     t0 = time.perf_counter()
@@ -320,6 +331,15 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
     compile_s = time.perf_counter() - t_build
     frame_steps = _frame_steps(cfg, inputs, dt, n_steps)
     frames = {"t": [], "x": [], "v": [], "stress": []}
+    done, written = 0, [0]
+    if resume is not None:
+        _, meta = _ckpt.restore(objs, resume, ps.n, dt)
+        done, written[0] = int(meta["loop"]["step"]), int(meta["loop"]["n_frames"])
+    start = done
+
+    def save_checkpoint(step):
+        if writer is not None:
+            _ckpt.keep(writer, objs, ps.n, dt, dict(step=step, n_frames=written[0]))
 
     def grab(step):
         st = ps.to_numpy("x", "v", "stress")
@@ -331,17 +351,23 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
             frames[k].append(st[k])
         if writer is not None:
             writer.write_frame(step * dt, x=st["x"], v=st["v"], stress=st["stress"])
+            written[0] += 1
 
     prog = Progress(inputs.t_end, ps.n, enabled=progress, desc=SCENE)
     chunk = max(1, n_steps // (100 if progress else 10))     # launches between checks
     stops = sorted(set(frame_steps) | set(range(0, n_steps, chunk)) | {n_steps})
-    t_run = time.perf_counter()
-    done = 0
-    if 0 in frame_steps:
+    t_run = last_ck = time.perf_counter()
+    stopped = None
+    if 0 in frame_steps and resume is None:
         grab(0)
     for stop in stops:
         if stop <= done:
             continue
+        sig = stop_requested()
+        if sig is not None:                         # the state at the end of the last launch
+            stopped = dict(signal=sig, step=done, t=done * dt)
+            save_checkpoint(done)
+            break
         solver.advance(done, stop - done, dt, load, tab["body"], tab["vin"])
         done = stop
         vmax = float(solver.vmax[None])
@@ -350,12 +376,16 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
         if done in frame_steps:
             grab(done)
         prog.update(done * dt, done)
+        if checkpoint_every and time.perf_counter() - last_ck >= checkpoint_every:
+            save_checkpoint(done)
+            last_ck = time.perf_counter()
     ti.sync()
     wall = time.perf_counter() - t_run
     prog.close()
     del t0
 
-    nrec, every = m["n_records"], m["record_every"]
+    every = m["record_every"]
+    nrec = min(m["n_records"], done // every + 1)    # the records of the steps done
     rec_steps = np.arange(nrec) * every
     tp = rec_steps * dt
     rec_v, rec_a = solver.probe_records(nrec)
@@ -369,7 +399,8 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
             a = tab["a_g"][rec_steps].copy()        # the fixed base moves with the ground
         probes[name] = dict(t=tp, v=v[:, None], a=a[:, None], x=[float(m["x"][idx])])
     out = {k: np.asarray(v) for k, v in frames.items()}
-    return dict(frames=out, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall,
+    return dict(frames=out, probes=probes, dt=dt, n_steps=done, steps_run=done - start,
+                wall_s=wall, stopped=stopped,
                 compile_s=compile_s, n_particles=ps.n, vmax=float(solver.vmax[None]),
                 x=m["x"], lattice=m["lattice"], inputs=inputs, record_every=every,
                 viscosity_alpha=m["viscosity_alpha"], viscosity=m["viscosity"],
@@ -422,7 +453,7 @@ class ColumnRun(SceneBase):
 
     scene = name = SCENE
     dim = 1
-    restart = False
+    restart = True
     frame_fields = {"stress": ((1, 1), np.float64)}
 
     def __init__(self, cfg: SoilColumnConfig):
@@ -443,11 +474,14 @@ class ColumnRun(SceneBase):
                     input=self.cfg.input, motion_name=mo.name, motion_pga_g=mo.pga_g,
                     t_end=inputs.t_end)
 
-    def simulate(self, writer, opts):
-        return simulate(self.cfg, opts, writer=writer, progress=opts.progress, inputs=self.inputs)
+    def simulate(self, writer, opts, checkpoint_every=None, resume=None):
+        return simulate(self.cfg, opts, writer=writer, progress=opts.progress, inputs=self.inputs,
+                        checkpoint_every=checkpoint_every, resume=resume)
 
     def run_attrs(self, res):
         from ..metrics import peak_abs
+        if res["stopped"] is not None:              # the references cover the whole record
+            return {}
         fem = fem_reference(self.inputs)
         res["fem"] = fem
         res["eta"] = surface_eta(res, fem)
@@ -463,13 +497,15 @@ class ColumnRun(SceneBase):
                     fem_peak_surface_v=res["fem_peak_v"])
 
     def finish(self, res, out):
-        res["png"] = plot(res, self.cfg, res["fem"], out / f"{SCENE}.png")
+        res["png"] = None if res["stopped"] is not None else \
+            plot(res, self.cfg, res["fem"], out / f"{SCENE}.png")
 
 
-def run(cfg: SoilColumnConfig, opts: RunOptions) -> dict:
-    """Run :class:`ColumnRun` through :func:`taichi_sph.driver.drive`."""
+def run(cfg: SoilColumnConfig, opts: RunOptions, checkpoint_every=None, resume=None) -> dict:
+    """Run :class:`ColumnRun` through :func:`taichi_sph.driver.drive` (``checkpoint_every``,
+    ``resume``: as :func:`taichi_sph.scenes.slope_collapse.run`)."""
     from ..driver import drive
-    return drive(ColumnRun(cfg), opts)
+    return drive(ColumnRun(cfg), opts, checkpoint_every=checkpoint_every, resume=resume)
 
 
 def plot(res, cfg: SoilColumnConfig, fem: dict, png: Path) -> Path:
@@ -554,16 +590,29 @@ def _parse_times(text):
 
 
 def _main(argv=None):
-    from ..runner import config_from_args
+    from ..runner import add_restart_args, config_from_args, restart_options, resumed_config
     # flags whose dest is not their field's name; every other dest is a field name
     flags = {"viscosity": ("viscosity_alpha", _parse_viscosity),
              "frame_times": ("frame_times", _parse_times)}
-    cfg, opts, a = config_from_args(parser(), argv, SoilColumnConfig, flags)
-    res = run(cfg, opts)
-    ps = res["n_particles"] * res["n_steps"] / max(res["wall_s"], 1e-9)
+    p = parser()
+    add_restart_args(p)
+    cfg, opts, a = config_from_args(p, argv, SoilColumnConfig, flags,
+                                    ignore=("checkpoint_every", "resume"))
+    every, resume, attrs = restart_options(a)
+    if attrs is not None:
+        cfg = resumed_config(attrs, resume, SCENE, SoilColumnConfig)
+    res = run(cfg, opts, checkpoint_every=every, resume=resume)
+    if res["stopped"] is not None:
+        import sys
+        from ..runner import stopped_line
+        line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
+        print(line, file=sys.stderr)
+        return code
+    ps = res["n_particles"] * res["steps_run"] / max(res["wall_s"], 1e-9)
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.4g} s "
           f"to t={res['inputs'].t_end:g} s; compile {res['compile_s']:.2f} s, run "
-          f"{res['wall_s']:.2f} s ({ps:.3g} particle-steps/s)")
+          f"{res['wall_s']:.2f} s ({ps:.3g} particle-steps/s"
+          + (f", resumed at step {res['n_steps'] - res['steps_run']})" if resume else ")"))
     v = res["viscosity"]
     gr = "" if v["max_growth_rate"] is None else f", max Re(lambda) {v['max_growth_rate']:.3g} 1/s"
     print(f"artificial viscosity alpha = {res['viscosity_alpha']:g} ({v['source']}{gr})")

@@ -66,11 +66,20 @@ def build(cfg: WaveBarConfig, x=None, lengths=None):
                 record_every=record_every, probes=probes)
 
 
-def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool = False) -> dict:
-    """Run the bar; returns frames and probes as NumPy (and streams them to ``writer``)."""
+def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool = False,
+             checkpoint_every: float | None = None, resume=None) -> dict:
+    """Run the bar; returns frames and probes as NumPy (and streams them to ``writer``).
+    Between its launches (a fiftieth of the run each, and up to each frame) it keeps its full
+    state every ``checkpoint_every`` seconds of wall time and stops on SIGTERM/SIGINT with a
+    checkpoint; ``resume``: a checkpoint to continue from (as
+    :func:`taichi_sph.scenes.soil_column_1d.simulate`; a resumed run's ``frames`` hold those
+    from the checkpoint on)."""
+    from ..io import checkpoint as _ckpt
+    from ..runner import stop_requested
     t_build = time.perf_counter()
     m = build(cfg)
     ps, solver, dt, n_steps = m["ps"], m["solver"], m["dt"], m["n_steps"]
+    objs = dict(ps=ps, grid=m["grid"], ops=m["ops"], solver=solver)
     tn = np.arange(n_steps + 2) * dt
     load = load_history(tn, cfg)
     zeros = np.zeros_like(load)
@@ -80,6 +89,15 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
     compile_s = time.perf_counter() - t0 + (t0 - t_build)
     frame_steps = sorted({int(round(t / dt)) for t in cfg.frame_times})
     frames = {"t": [], "x": [], "v": [], "stress": []}
+    done, written = 0, [0]
+    if resume is not None:
+        _, meta = _ckpt.restore(objs, resume, ps.n, dt)
+        done, written[0] = int(meta["loop"]["step"]), int(meta["loop"]["n_frames"])
+    start = done
+
+    def save_checkpoint(step):
+        if writer is not None:
+            _ckpt.keep(writer, objs, ps.n, dt, dict(step=step, n_frames=written[0]))
 
     def grab(step):
         st = ps.to_numpy("x", "v", "stress")
@@ -91,16 +109,22 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
             frames[k].append(st[k].astype(float))
         if writer is not None:
             writer.write_frame(step * dt, x=st["x"], v=st["v"], stress=st["stress"])
+            written[0] += 1
 
     prog = Progress(cfg.t_end, ps.n, enabled=progress, desc=SCENE)
     stops = sorted(set(frame_steps) | set(range(0, n_steps, max(1, n_steps // 50))) | {n_steps})
-    t_run = time.perf_counter()
-    done = 0
-    if 0 in frame_steps:
+    t_run = last_ck = time.perf_counter()
+    stopped = None
+    if 0 in frame_steps and resume is None:
         grab(0)
     for stop in stops:
         if stop <= done:
             continue
+        sig = stop_requested()
+        if sig is not None:                         # the state at the end of the last launch
+            stopped = dict(signal=sig, step=done, t=done * dt)
+            save_checkpoint(done)
+            break
         solver.advance(done, stop - done, dt, load, zeros, zeros)
         done = stop
         vmax = float(solver.vmax[None])
@@ -109,11 +133,14 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
         if done in frame_steps:
             grab(done)
         prog.update(done * dt, done)
+        if checkpoint_every and time.perf_counter() - last_ck >= checkpoint_every:
+            save_checkpoint(done)
+            last_ck = time.perf_counter()
     import taichi as ti
     ti.sync()
     wall = time.perf_counter() - t_run
     prog.close()
-    nrec = n_steps // m["record_every"] + 1
+    nrec = done // m["record_every"] + 1             # the records of the steps done
     tp = np.arange(nrec) * dt * m["record_every"]
     rec_v, rec_a = solver.probe_records(nrec)
     probes = {}
@@ -121,8 +148,9 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
         probes[name] = dict(t=tp, v=rec_v[:, p:p + 1].astype(float), a=rec_a[:, p:p + 1].astype(float),
                             x=[float(m["x"][idx])])
     out = {k: np.asarray(v) for k, v in frames.items()}
-    return dict(frames=out, probes=probes, dt=dt, n_steps=n_steps, wall_s=wall, compile_s=compile_s,
-                n_particles=ps.n, vmax=float(solver.vmax[None]), x=m["x"])
+    return dict(frames=out, probes=probes, dt=dt, n_steps=done, steps_run=done - start,
+                stopped=stopped, wall_s=wall, compile_s=compile_s, n_particles=ps.n,
+                vmax=float(solver.vmax[None]), x=m["x"])
 
 
 class WaveBarRun(SceneBase):
@@ -131,27 +159,38 @@ class WaveBarRun(SceneBase):
 
     scene = name = SCENE
     dim = 1
-    restart = False
+    restart = True
     frame_fields = {"stress": ((1, 1), np.float64)}
 
     def __init__(self, cfg: WaveBarConfig):
         self.cfg = cfg
+        self.resumed = False
         self.method, self.dp, self.kh, self.n_particles = cfg.method, cfg.dp, cfg.kh, cfg.n_particles
 
     def record(self, opts):
         return {"scene": self.cfg.to_dict(), "run": opts.to_dict()}
 
-    def simulate(self, writer, opts):
-        return simulate(self.cfg, opts, writer=writer, progress=opts.progress)
+    def simulate(self, writer, opts, checkpoint_every=None, resume=None):
+        self.resumed = resume is not None
+        return simulate(self.cfg, opts, writer=writer, progress=opts.progress,
+                        checkpoint_every=checkpoint_every, resume=resume)
 
     def finish(self, res, out):
+        if res["stopped"] is not None:
+            res["png"] = None
+            return
+        if self.resumed:                            # the frames before the checkpoint too
+            from ..io import read_run
+            f = read_run(res["path"]).frames
+            res["frames"] = {k: f[k] for k in ("t", "x", "v", "stress")}
         res["png"] = plot(res, self.cfg, out / f"{SCENE}.png")
 
 
-def run(cfg: WaveBarConfig, opts: RunOptions) -> dict:
-    """Run :class:`WaveBarRun` through :func:`taichi_sph.driver.drive`."""
+def run(cfg: WaveBarConfig, opts: RunOptions, checkpoint_every=None, resume=None) -> dict:
+    """Run :class:`WaveBarRun` through :func:`taichi_sph.driver.drive` (``checkpoint_every``,
+    ``resume``: as :func:`taichi_sph.scenes.slope_collapse.run`)."""
     from ..driver import drive
-    return drive(WaveBarRun(cfg), opts)
+    return drive(WaveBarRun(cfg), opts, checkpoint_every=checkpoint_every, resume=resume)
 
 
 def plot(res, cfg: WaveBarConfig, png: Path) -> Path:
@@ -206,14 +245,27 @@ def parse_times(text: str, name: str) -> tuple:
 
 
 def _main(argv=None):
-    from ..runner import config_from_args
+    from ..runner import add_restart_args, config_from_args, restart_options, resumed_config
     # flags whose dest is not their field's name; every other dest is a field name
     flags = {"frame_times": ("frame_times", lambda v: parse_times(v, "--frame-times"))}
-    cfg, opts, a = config_from_args(parser(), argv, WaveBarConfig, flags)
-    res = run(cfg, opts)
+    p = parser()
+    add_restart_args(p)
+    cfg, opts, a = config_from_args(p, argv, WaveBarConfig, flags,
+                                    ignore=("checkpoint_every", "resume"))
+    every, resume, attrs = restart_options(a)
+    if attrs is not None:
+        cfg = resumed_config(attrs, resume, SCENE, WaveBarConfig)
+    res = run(cfg, opts, checkpoint_every=every, resume=resume)
+    if res["stopped"] is not None:
+        import sys
+        from ..runner import stopped_line
+        line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
+        print(line, file=sys.stderr)
+        return code
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.4g} s; "
           f"compile {res['compile_s']:.2f} s, run {res['wall_s']:.2f} s "
-          f"({res['n_particles'] * res['n_steps'] / max(res['wall_s'], 1e-9):.3g} particle-steps/s)")
+          f"({res['n_particles'] * res['steps_run'] / max(res['wall_s'], 1e-9):.3g} particle-steps/s"
+          + (f", resumed at step {res['n_steps'] - res['steps_run']})" if resume else ")"))
     print(f"wrote {res['path']} and {res['png']}")
     return 0
 
