@@ -189,16 +189,26 @@ def run_pseudo_static(cfg, opts, k: float, ramp: float, hold: float, model=None,
 
 def bisect(run, lower: float, upper: float, tol: float, what: str, log=print):
     """Bracket the critical value between a standing ``lower`` and a failing ``upper``
-    (``run(x) -> (failed, ratio, u_end, t, u)``), halving until upper - lower <= 2 tol."""
+    (``run(x) -> (failed, ratio, u_end, t, u)``), halving until upper - lower <= 2 tol. A trial
+    whose slide throws a particle out of the neighbour grid's box (``NeighbourError``) has
+    failed: it is recorded as such (``left_domain``, ratio inf, no final |u|) and the bisection
+    goes on; a run that diverges (``SimulationDiverged``) stops it."""
+    from .errors import NeighbourError
     trials = []
 
     def probe(x):
         t0 = time.perf_counter()
-        f, r, ue, t, u = run(x)
+        try:
+            f, r, ue, t, u = run(x)
+            note = {}
+        except NeighbourError as e:
+            f, r, ue, note = True, math.inf, None, dict(left_domain=str(e))
         trials.append(dict(value=x, failed=bool(f), motion_ratio=float(r), crest_u_m=ue,
-                           wall_s=round(time.perf_counter() - t0, 2)))
-        log(f"  {what} = {x:.4f}: {'fails' if f else 'stands'} (motion ratio {r:.3g}, crest |u| "
-            f"{ue:.4g} m, {trials[-1]['wall_s']:.0f} s)")
+                           wall_s=round(time.perf_counter() - t0, 2), **note))
+        how = "a particle left the domain" if note else \
+            f"motion ratio {r:.3g}, crest |u| {ue:.4g} m"
+        log(f"  {what} = {x:.4f}: {'fails' if f else 'stands'} ({how}, "
+            f"{trials[-1]['wall_s']:.0f} s)")
         return f
     if probe(lower):
         raise ConfigError(f"the {what} bracket does not bracket: the slope already fails at the "
@@ -222,6 +232,7 @@ def _plot(trials, xlabel, ref, ref_label, png, title):
     import matplotlib.pyplot as plt
     tr = sorted(trials, key=lambda d: d["value"])
     fig, ax = plt.subplots(figsize=(6.5, 4), dpi=110)
+    tr = [d for d in tr if d["crest_u_m"] is not None]     # not those that left the domain
     x = [d["value"] for d in tr]
     y = [max(d["crest_u_m"], 1e-6) for d in tr]
     ax.semilogy(x, y, "k-", lw=0.8)

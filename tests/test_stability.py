@@ -182,3 +182,27 @@ def test_given_a_horizontal_body_force_then_free_field_sides_shear_with_the_far_
         assert abs(scale - 1.0) < 0.1, (scale, ux, expected)
     else:
         assert abs(scale) < 0.01, (scale, ux, expected)
+
+
+def test_given_a_trial_that_throws_a_particle_out_then_it_counts_as_failing(tmp_path):
+    """A slide that throws a particle out of the grid's box has failed: the bisection goes on
+    and records it; a diverged run still stops it."""
+    from taichi_sph.errors import NeighbourError, SimulationDiverged
+    from taichi_sph.stability import _plot, bisect
+
+    def run(k):
+        if k >= 0.6:
+            raise NeighbourError("particle 51 at [-3.3, 5.0] is outside the neighbour-grid domain")
+        return k >= 0.45, (2.0 if k >= 0.45 else 0.1), 0.01 + k, None, None
+    lo, hi, trials = bisect(run, 0.3, 0.8, 0.01, "k", log=lambda *_: None)
+    assert lo < 0.45 <= hi and hi - lo <= 0.02 + 1e-12
+    out = [d for d in trials if "left_domain" in d]
+    assert len(out) == 1 and out[0]["value"] == 0.8 and out[0]["failed"]
+    assert out[0]["crest_u_m"] is None and out[0]["motion_ratio"] == math.inf
+    _plot(trials, "k", 0.5, "ref", tmp_path / "p.png", "t")       # draws the others
+    assert (tmp_path / "p.png").exists()
+
+    def diverging(k):
+        raise SimulationDiverged("the run diverged")
+    with pytest.raises(SimulationDiverged):
+        bisect(diverging, 0.3, 0.8, 0.01, "k", log=lambda *_: None)
