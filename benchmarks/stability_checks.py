@@ -95,12 +95,9 @@ def main(argv=None):
                 for v in (float(x) for x in a.trial.split(",")):
                     t0 = time.perf_counter()
                     frames = []
-
-                    def keep(t, snap):
-                        frames.append((t, snap["x"] - snap["displacement"],
-                                       snap["displacement"].copy(),
-                                       snap["plastic_strain"].copy()))
-                    keep = keep if a.keep else None
+                    keep = (lambda t, snap: frames.append(
+                        (t, snap["x"] - snap["displacement"], snap["displacement"].copy(),
+                         snap["plastic_strain"].copy()))) if a.keep else None
                     if case.endswith("fos"):
                         f, r, ue, _, d = stability.run_reduced(cfg, opts, v, 8.0, model, keep)
                     else:

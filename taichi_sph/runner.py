@@ -269,6 +269,49 @@ def stopped_line(res, command: str) -> tuple[str, int]:
     return line, 128 + int(st["signal"])
 
 
+def scene_command(p, argv, cls, scene: str, run, flags: dict | None = None):
+    """The command line of a scene that restarts: ``p`` (the scene's parser; the restart flags
+    are added here) parses ``argv`` into ``cls`` (``flags`` as :func:`config_from_args`), a
+    resumed run takes its configuration from its file, ``run(cfg, opts, checkpoint_every=,
+    resume=)`` runs it, and a stopped run prints where it stopped and how to resume it.
+    Returns (res, cfg, opts, resume, code): ``code`` is a stopped run's exit code, else None."""
+    add_restart_args(p)
+    cfg, opts, a = config_from_args(p, argv, cls, flags, ignore=("checkpoint_every", "resume"))
+    every, resume, attrs = restart_options(a)
+    if attrs is not None:
+        cfg = resumed_config(attrs, resume, scene, cls)
+    res = run(cfg, opts, checkpoint_every=every, resume=resume)
+    code = None
+    if res["stopped"] is not None:
+        line, code = stopped_line(res, f"taichi-sph run {scene} --out {opts.out}")
+        print(line, file=sys.stderr)
+    return res, cfg, opts, resume, code
+
+
+def run_launches(stops, *, start: int, dt: float, launch, checkpoint,
+                 checkpoint_every: float | None = None):
+    """The driver of the 1D runs, which step in launches of many steps: for each of ``stops``
+    past ``start``, ``launch(done, stop)`` runs steps ``done`` .. ``stop`` - 1 and whatever the
+    scene does after them (checks, frames, progress). Between launches SIGTERM/SIGINT (under
+    :class:`stop_on_signals`) stop the run with ``checkpoint(done)``, which also runs every
+    ``checkpoint_every`` seconds of wall time. Returns (the steps done, None or dict(signal,
+    step, t) of the stop)."""
+    done, last_ck = int(start), time.perf_counter()
+    for stop in stops:
+        if stop <= done:
+            continue
+        sig = stop_requested()
+        if sig is not None:                         # the state at the end of the last launch
+            checkpoint(done)
+            return done, dict(signal=sig, step=done, t=done * dt)
+        launch(done, stop)
+        done = stop
+        if checkpoint_every and time.perf_counter() - last_ck >= checkpoint_every:
+            checkpoint(done)
+            last_ck = time.perf_counter()
+    return done, None
+
+
 def cli_main(fn, argv=None) -> int:
     """Run fn(argv) turning project errors into one clear line and exit code 2."""
     try:

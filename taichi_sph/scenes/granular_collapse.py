@@ -524,20 +524,10 @@ def parser():
 
 
 def _main(argv=None):
-    from ..runner import add_restart_args, config_from_args, restart_options, resumed_config
-    p = parser()
-    add_restart_args(p)
-    cfg, opts, a = config_from_args(p, argv, GranularCollapseConfig,
-                                    ignore=("checkpoint_every", "resume"))
-    every, resume, attrs = restart_options(a)
-    if attrs is not None:
-        cfg = resumed_config(attrs, resume, SCENE, GranularCollapseConfig)
-    res = run(cfg, opts, checkpoint_every=every, resume=resume)
-    if res["stopped"] is not None:
-        import sys
-        from ..runner import stopped_line
-        line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
-        print(line, file=sys.stderr)
+    from ..runner import scene_command
+    res, cfg, opts, resume, code = scene_command(parser(), argv, GranularCollapseConfig, SCENE,
+                                                 run)
+    if code is not None:
         return code
     me = res["measures"]
     a_r = cfg.aspect_ratio

@@ -20,7 +20,6 @@ import argparse
 import dataclasses
 import functools
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -29,8 +28,7 @@ import numpy as np
 from ..config import RunOptions, SlopeConfig
 from ..driver import SceneBase
 from ..errors import NeighbourError
-from ..runner import (Progress, add_backend_args, add_restart_args, check_finite, cli_main,
-                      restart_options, resumed_config, stopped_line)
+from ..runner import Progress, add_backend_args, check_finite, cli_main
 from .common import load_motion, step_plan
 
 SCENE = "slope_collapse"
@@ -603,18 +601,9 @@ FLAGS = {"capture_absolute": ("capture_relative", lambda v: not v)}
 
 
 def _main(argv=None):
-    from ..runner import config_from_args
-    p = parser()
-    add_restart_args(p)
-    cfg, opts, a = config_from_args(p, argv, SlopeConfig, FLAGS,
-                                    ignore=("checkpoint_every", "resume"))
-    every, resume, attrs = restart_options(a)
-    if attrs is not None:
-        cfg = resumed_config(attrs, resume, SCENE, SlopeConfig)
-    res = run(cfg, opts, checkpoint_every=every, resume=resume)
-    if res["stopped"] is not None:
-        line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
-        print(line, file=sys.stderr)
+    from ..runner import scene_command
+    res, cfg, opts, resume, code = scene_command(parser(), argv, SlopeConfig, SCENE, run, FLAGS)
+    if code is not None:
         return code
     d = res["hist"]["crest_disp"][-1]
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.3g} s "

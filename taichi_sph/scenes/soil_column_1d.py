@@ -316,7 +316,7 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
     the checkpoint on (the file holds them all)."""
     import taichi as ti
     from ..io import checkpoint as _ckpt
-    from ..runner import stop_requested
+    from ..runner import run_launches
     if inputs is None:
         inputs = load_inputs(cfg, profile, motion)
     t_build = time.perf_counter()
@@ -356,29 +356,19 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
     prog = Progress(inputs.t_end, ps.n, enabled=progress, desc=SCENE)
     chunk = max(1, n_steps // (100 if progress else 10))     # launches between checks
     stops = sorted(set(frame_steps) | set(range(0, n_steps, chunk)) | {n_steps})
-    t_run = last_ck = time.perf_counter()
-    stopped = None
+    t_run = time.perf_counter()
     if 0 in frame_steps and resume is None:
         grab(0)
-    for stop in stops:
-        if stop <= done:
-            continue
-        sig = stop_requested()
-        if sig is not None:                         # the state at the end of the last launch
-            stopped = dict(signal=sig, step=done, t=done * dt)
-            save_checkpoint(done)
-            break
-        solver.advance(done, stop - done, dt, load, tab["body"], tab["vin"])
-        done = stop
-        vmax = float(solver.vmax[None])
-        if not math.isfinite(vmax):
-            check_finite("velocity", ps.v.to_numpy(), done, done * dt)
-        if done in frame_steps:
-            grab(done)
-        prog.update(done * dt, done)
-        if checkpoint_every and time.perf_counter() - last_ck >= checkpoint_every:
-            save_checkpoint(done)
-            last_ck = time.perf_counter()
+
+    def launch(n0, stop):
+        solver.advance(n0, stop - n0, dt, load, tab["body"], tab["vin"])
+        if not math.isfinite(float(solver.vmax[None])):
+            check_finite("velocity", ps.v.to_numpy(), stop, stop * dt)
+        if stop in frame_steps:
+            grab(stop)
+        prog.update(stop * dt, stop)
+    done, stopped = run_launches(stops, start=start, dt=dt, launch=launch,
+                                 checkpoint=save_checkpoint, checkpoint_every=checkpoint_every)
     ti.sync()
     wall = time.perf_counter() - t_run
     prog.close()
@@ -590,23 +580,13 @@ def _parse_times(text):
 
 
 def _main(argv=None):
-    from ..runner import add_restart_args, config_from_args, restart_options, resumed_config
+    from ..runner import scene_command
     # flags whose dest is not their field's name; every other dest is a field name
     flags = {"viscosity": ("viscosity_alpha", _parse_viscosity),
              "frame_times": ("frame_times", _parse_times)}
-    p = parser()
-    add_restart_args(p)
-    cfg, opts, a = config_from_args(p, argv, SoilColumnConfig, flags,
-                                    ignore=("checkpoint_every", "resume"))
-    every, resume, attrs = restart_options(a)
-    if attrs is not None:
-        cfg = resumed_config(attrs, resume, SCENE, SoilColumnConfig)
-    res = run(cfg, opts, checkpoint_every=every, resume=resume)
-    if res["stopped"] is not None:
-        import sys
-        from ..runner import stopped_line
-        line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
-        print(line, file=sys.stderr)
+    res, cfg, opts, resume, code = scene_command(parser(), argv, SoilColumnConfig, SCENE, run,
+                                                 flags)
+    if code is not None:
         return code
     ps = res["n_particles"] * res["steps_run"] / max(res["wall_s"], 1e-9)
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.4g} s "

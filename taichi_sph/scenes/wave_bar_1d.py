@@ -75,7 +75,7 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
     :func:`taichi_sph.scenes.soil_column_1d.simulate`; a resumed run's ``frames`` hold those
     from the checkpoint on)."""
     from ..io import checkpoint as _ckpt
-    from ..runner import stop_requested
+    from ..runner import run_launches
     t_build = time.perf_counter()
     m = build(cfg)
     ps, solver, dt, n_steps = m["ps"], m["solver"], m["dt"], m["n_steps"]
@@ -113,29 +113,19 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
 
     prog = Progress(cfg.t_end, ps.n, enabled=progress, desc=SCENE)
     stops = sorted(set(frame_steps) | set(range(0, n_steps, max(1, n_steps // 50))) | {n_steps})
-    t_run = last_ck = time.perf_counter()
-    stopped = None
+    t_run = time.perf_counter()
     if 0 in frame_steps and resume is None:
         grab(0)
-    for stop in stops:
-        if stop <= done:
-            continue
-        sig = stop_requested()
-        if sig is not None:                         # the state at the end of the last launch
-            stopped = dict(signal=sig, step=done, t=done * dt)
-            save_checkpoint(done)
-            break
-        solver.advance(done, stop - done, dt, load, zeros, zeros)
-        done = stop
-        vmax = float(solver.vmax[None])
-        if not math.isfinite(vmax):
-            check_finite("velocity", ps.v.to_numpy(), done, done * dt)
-        if done in frame_steps:
-            grab(done)
-        prog.update(done * dt, done)
-        if checkpoint_every and time.perf_counter() - last_ck >= checkpoint_every:
-            save_checkpoint(done)
-            last_ck = time.perf_counter()
+
+    def launch(n0, stop):
+        solver.advance(n0, stop - n0, dt, load, zeros, zeros)
+        if not math.isfinite(float(solver.vmax[None])):
+            check_finite("velocity", ps.v.to_numpy(), stop, stop * dt)
+        if stop in frame_steps:
+            grab(stop)
+        prog.update(stop * dt, stop)
+    done, stopped = run_launches(stops, start=start, dt=dt, launch=launch,
+                                 checkpoint=save_checkpoint, checkpoint_every=checkpoint_every)
     import taichi as ti
     ti.sync()
     wall = time.perf_counter() - t_run
@@ -245,22 +235,11 @@ def parse_times(text: str, name: str) -> tuple:
 
 
 def _main(argv=None):
-    from ..runner import add_restart_args, config_from_args, restart_options, resumed_config
+    from ..runner import scene_command
     # flags whose dest is not their field's name; every other dest is a field name
     flags = {"frame_times": ("frame_times", lambda v: parse_times(v, "--frame-times"))}
-    p = parser()
-    add_restart_args(p)
-    cfg, opts, a = config_from_args(p, argv, WaveBarConfig, flags,
-                                    ignore=("checkpoint_every", "resume"))
-    every, resume, attrs = restart_options(a)
-    if attrs is not None:
-        cfg = resumed_config(attrs, resume, SCENE, WaveBarConfig)
-    res = run(cfg, opts, checkpoint_every=every, resume=resume)
-    if res["stopped"] is not None:
-        import sys
-        from ..runner import stopped_line
-        line, code = stopped_line(res, f"taichi-sph run {SCENE} --out {opts.out}")
-        print(line, file=sys.stderr)
+    res, cfg, opts, resume, code = scene_command(parser(), argv, WaveBarConfig, SCENE, run, flags)
+    if code is not None:
         return code
     print(f"{SCENE}: {res['n_particles']} particles, {res['n_steps']} steps of dt={res['dt']:.4g} s; "
           f"compile {res['compile_s']:.2f} s, run {res['wall_s']:.2f} s "
