@@ -14,7 +14,9 @@ limit-equilibrium reference on their polygon sections. Each is
         [--set capture_eps=100,dilation=0.0] [--bracket 0.45,0.65] [--trial 0.53]
 
 ``--set`` overrides configuration fields (TOML values) of every case, e.g. ``capture_eps=100``
-(no boundary capture: the surface particles keep their stress); the rows carry it as
+(no boundary capture: every particle keeps its stress and CSPM's gradients) or
+``capture_stress="zero"`` (the captured surface stress-free, the main job's default, where the
+analyses keep its stress: ``taichi_sph.stability.CAPTURE_STRESS``); the rows carry it as
 ``variant``. ``--keep`` (with ``--trial``) keeps each trial's frames for a look at where it
 moved. ``--sides free-field`` runs the k_y cases on free-field columns instead of rollers
 (the variant ``free_field``). ``--trial V[,V...]``: one run at each k (``_ky`` cases) or F (``_fos``), the run one
@@ -88,6 +90,9 @@ def main(argv=None):
                 cfg = SlopeConfig(dp=dp, render=False)
             if over:
                 cfg = dataclasses.replace(cfg, **over)
+            # the analyses' surface (stability.CAPTURE_STRESS) unless --set names it
+            surface = None if "capture_stress" in over else stability.CAPTURE_STRESS
+            cfg = stability.with_surface(cfg, surface)
             if a.trial is not None:
                 import time
                 from taichi_sph.scenes.model_2d import downslope
@@ -119,12 +124,13 @@ def main(argv=None):
                 continue
             lo, hi = BRACKETS[case] if a.bracket is None else map(float, a.bracket.split(","))
             if case.endswith("fos"):
-                d = stability.factor_of_safety(cfg, opts, where, lo, hi, model=model)
+                d = stability.factor_of_safety(cfg, opts, where, lo, hi, model=model,
+                                               capture_stress=None)
                 row = dict(case=case, dp=dp, sph=d["fos"], lower=d["lower"], upper=d["upper"],
                            lem_bishop=d["lem_fos"], lem_spencer=d["lem_spencer_fos"])
             else:
                 d = stability.yield_acceleration(cfg, opts, where, lower=lo, upper=hi, model=model,
-                                                 sides=a.sides)
+                                                 sides=a.sides, capture_stress=None)
                 row = dict(case=case, dp=dp, sph=d["ky_g"], lower=d["lower"], upper=d["upper"],
                            lem_bishop=d["lem_ky_g"], lem_spencer="")
             row["variant"] = tag

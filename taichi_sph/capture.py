@@ -3,17 +3,39 @@ eqs. 3.6-3.7. A particle whose boundary vector psi_i = -sum_j V_j grad_i W_ij ha
 |psi_i| h >= ``eps`` is a boundary particle (FLAG_BOUNDARY, re-decided every time the
 neighbour geometry is), and its stress is assigned zero where nothing else is prescribed on
 it. ``eps`` is absolute here; :func:`taichi_sph.kernels.capture_threshold` turns a threshold
-relative to a straight lattice edge's |psi| h (the slope's default) into it."""
+relative to a straight lattice edge's |psi| h (the slope's default) into it.
+
+What a captured particle's stress is (``stress``, compile-time):
+
+- ``"zero"`` (the paper's): assigned zero.
+- ``"kept"``: it keeps its own stress, and its gradients (of velocity, and the momentum's
+  P_i = sigma_i L_i^T) are plain SPH's (L_i = I). On the truncated support of a surface
+  particle plain SPH's symmetric momentum form pushes back on a stress with a normal component
+  (the kernel sum -psi_i sigma_i) and not on one along the surface (psi_i . sigma_i = 0 for
+  sigma = s t t^T with t normal to psi): the surface carries no traction, weakly, and keeps the
+  stress along it. A stress-free surface particle is held only by its neighbours' stress; on a
+  stair-stepped face flatter than about 50 deg every face particle is a lattice corner and
+  captured, and the stress-free skin slides down the face under gravity whatever its strength
+  (``benchmarks/capture_skin.py``; benchmarks/README.md, "The face's skin under the capture").
+"""
 import taichi as ti
 
 from .particles import FLAG_BOUNDARY
 
+#: what a captured particle's stress is (see the module doc)
+CAPTURE_STRESS = ("zero", "kept")
+
 
 @ti.data_oriented
 class CrackCapture:
-    def __init__(self, solver, eps: float):
+    def __init__(self, solver, eps: float, stress: str = "zero"):
+        if stress not in CAPTURE_STRESS:
+            from .errors import ConfigError
+            raise ConfigError(f"capture_stress must be one of {', '.join(CAPTURE_STRESS)}, "
+                              f"got {stress!r}")
         self.s = solver
         self.eps = float(eps)
+        self.kept = stress == "kept"
 
     @ti.func
     def classify(self, i, psi):

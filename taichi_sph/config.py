@@ -381,7 +381,9 @@ class SlopeConfig(_Config):
     strength and a 60 deg face then creeps under gravity at peak strength; see
     ``kernels.edge_psi_h`` and benchmarks/README.md) or on |psi| h itself
     (``capture_relative = false``, the paper's form: its 0.5 is 0.87 of the edge value at kh 2.5
-    and 0.99 at kh 2.0); viscosity_alpha/beta:
+    and 0.99 at kh 2.0); capture_stress: a captured particle's stress, ``zero`` (the paper's)
+    or ``kept`` (its own, with plain SPH's gradients there: a weakly traction-free surface that
+    keeps the stress along it; see taichi_sph/capture.py); viscosity_alpha/beta:
     Monaghan artificial viscosity; art_stress: Gray-Monaghan artificial stress epsilon;
     jaumann: Jaumann stress rate; rebuild_every: neighbour rebuild interval (1 = every step);
     sort_every: steps between re-sorting the particles into cell order for memory locality
@@ -435,6 +437,7 @@ class SlopeConfig(_Config):
     render_dt: float = 0.05
     capture_eps: float = 0.9
     capture_relative: bool = True
+    capture_stress: str = "zero"
     viscosity_alpha: float = 0.1
     viscosity_beta: float = 0.0
     art_stress: float = 0.0
@@ -483,6 +486,7 @@ class SlopeConfig(_Config):
                               f"phi_residual ({self.phi_residual} deg)")
         _in_range("cfl", self.cfl, 0.0, 1.0, lo_open=True)
         _positive("capture_eps", self.capture_eps)
+        _choice("capture_stress", self.capture_stress, ("zero", "kept"))
         _optional_positive("pga", self.pga)
         _optional_positive("t_end", self.t_end)
         _count("rebuild_every", self.rebuild_every)

@@ -75,7 +75,7 @@ class DispersionCorrection:
         """A gradient (of u or v) as the momentum equation sees it at particle i: zero where
         the stress is assigned zero (the free surface), as sigma is."""
         out = g
-        if self.s.is_free(i):
+        if self.s.stress_zeroed(i):
             out = ti.Matrix.zero(float, 2, 2)
         return out
 

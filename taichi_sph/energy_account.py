@@ -59,7 +59,7 @@ class EnergyAccount:
     def counted(self, i):
         """Whether particle i's stress is a strain of the body (not the dashpot row's assigned
         half-space traction, not a free surface's assigned zero)."""
-        return (self.s.ps.flags[i] & FLAG_DASHPOT) == 0 and not self.s.is_free(i)
+        return (self.s.ps.flags[i] & FLAG_DASHPOT) == 0 and not self.s.stress_zeroed(i)
 
     @ti.func
     def split(self, i):

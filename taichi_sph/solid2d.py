@@ -104,7 +104,7 @@ class Solid2D:
                  damping=0.0, gravity=9.80665, av_alpha=0.0, av_beta=0.0, av_receding=False,
                  art_stress=0.0,
                  lap_alpha=0.0, momentum="symmetric",
-                 capture=False, capture_eps=0.5, motion_acc=None, motion_dt=0.01, dp=1.0,
+                 capture=False, capture_eps=0.5, capture_stress="zero", motion_acc=None, motion_dt=0.01, dp=1.0,
                  probes=None, record_every=1, n_records=1, sort_every=0, skin=0.0,
                  ghosts=None, dispersion_beta=0.0, hyper_alpha=0.0, dispersion_gate=True,
                  pair_lists=True, uniform_constants=True, open_packing=False, softening=None,
@@ -151,7 +151,7 @@ class Solid2D:
                               "NeighbourGrid with kernel_values=True")
         self.capture, self.capture_eps = bool(capture), float(capture_eps)
         from .capture import CrackCapture               # the part (compiled with capture only)
-        self.crack = CrackCapture(self, self.capture_eps)
+        self.crack = CrackCapture(self, self.capture_eps, capture_stress)
         # pair_lists=False (Lagrangian, rebuilt every step): the step keeps no per-pair lists;
         # both sweeps evaluate grad W_ij again from the Verlet candidates (compile-time)
         self.pair_lists = bool(pair_lists) or not self.lagrangian
@@ -333,13 +333,24 @@ class Solid2D:
         return (fl & FLAG_STRESS_FREE) != 0 or ((fl & FLAG_BOUNDARY) != 0 and (fl & held) == 0)
 
     @ti.func
+    def stress_zeroed(self, i):
+        """Particle i's stress is assigned zero: a free particle, where a captured one keeps its
+        stress (``capture_stress = "kept"``) only the scene's stress-free surface."""
+        out = False
+        if ti.static(self.capture and self.crack.kept):
+            out = (self.ps.flags[i] & FLAG_STRESS_FREE) != 0
+        else:
+            out = self.is_free(i)
+        return out
+
+    @ti.func
     def assign_boundary_stress(self, i):
         """Stress-free boundary values assigned explicitly (the paper's treatment); on a
         compliant base with the difference form, the half-space's traction (the part
         :mod:`taichi_sph.compliant_base`)."""
         if ti.static(self.base.difference):
             self.base.assign(i)
-        if self.is_free(i):
+        if self.stress_zeroed(i):
             self.sigma[i] = ti.Matrix.zero(float, 3, 3)
 
     @ti.func
@@ -348,6 +359,9 @@ class Solid2D:
         self.psi[i] = psi
         if ti.static(self.capture):
             self.crack.classify(i, psi)
+            if ti.static(self.crack.kept):
+                if self.is_free(i):          # a captured particle: plain SPH's gradients
+                    self.L[i] = ti.Matrix.identity(float, 2)
 
     @ti.kernel
     def _geometry_kernel(self):

@@ -26,6 +26,17 @@ is the limit-equilibrium picture (the ground around the sliding mass rigid); ben
 README.md, "The sides under the body force", has k_y with both. Strength reduction keeps the
 rollers: under gravity alone the far field has no lateral strain, which rollers hold exactly.
 
+The free surface (both analyses): the boundary capture's particles keep their stress
+(``capture_stress = "kept"``, :data:`CAPTURE_STRESS`, unless the configuration names it), where
+the main job's default makes them stress-free (``"zero"``, the paper's). A stress-free surface
+particle is held only by its neighbours' stress, so the skin of a face flatter than about 50 deg
+(every particle there a captured lattice corner) slides down it under gravity whatever the
+strength: on models/cut_slope.toml at F = 1 the skin moves 0.3 m in 8 s at dp 1 m with the
+cohesion as shipped and 0.28 m with three times it, and the criterion reads it as failure at
+every F (benchmarks/capture_skin.py). With the stress kept the same face stands to 1 mm, and on
+the paper's slope the factor of safety and k_y come closer to limit equilibrium (benchmarks/
+README.md, "The face's skin under the capture").
+
 The criterion (the same for both): the slope *fails* when it keeps moving: when the body's RMS
 displacement D(t) = sqrt(mean_i |u_i|^2) grows over the second half of the window by at least
 what it reached in the first quarter (``motion_ratio`` = (D(T) - D(T/2)) / D(T/4) >= 1). A slope
@@ -58,6 +69,10 @@ NOISE_FLOOR = 1e-6
 
 #: the sides of a pseudo-static run (see the module's docstring)
 SIDES = ("roller", "free-field")
+
+#: a captured surface particle's stress in both analyses (SlopeConfig.capture_stress; see the
+#: module's docstring), unless the configuration names it
+CAPTURE_STRESS = "kept"
 
 
 def motion_ratio(t, u, floor=0.0):
@@ -262,11 +277,19 @@ def _lem(cfg, model):
     return model_2d.lem_section(model, cfg.gravity), s, s
 
 
+def with_surface(cfg, capture_stress):
+    """cfg with ``capture_stress`` (None: cfg's own)."""
+    return cfg if capture_stress is None else dataclasses.replace(cfg,
+                                                                  capture_stress=capture_stress)
+
+
 def factor_of_safety(cfg, opts, out, lower=1.0, upper=3.0, tol=0.01, t_end=8.0, log=print,
-                     model=None):
+                     model=None, capture_stress=CAPTURE_STRESS):
     """Strength reduction on ``cfg`` (a SlopeConfig; with ``model``, that model file's structure
-    with cfg's numerical settings); writes OUT/fos.json and OUT/fos.png."""
+    with cfg's numerical settings), with ``capture_stress`` (None: cfg's); writes OUT/fos.json
+    and OUT/fos.png."""
     from .reference import limit_equilibrium as lem
+    cfg = with_surface(cfg, capture_stress)
     if not (0 < lower < upper):
         raise ConfigError(f"the F bracket must satisfy 0 < lower < upper, got [{lower}, {upper}]")
     _positive_opt("t_end", t_end)
@@ -283,6 +306,7 @@ def factor_of_safety(cfg, opts, out, lower=1.0, upper=3.0, tol=0.01, t_end=8.0, 
     out.mkdir(parents=True, exist_ok=True)
     doc = dict(fos=fos, lower=lo, upper=hi, criterion=_criterion(f"gravity alone for {t_end:g} s "
                f"with damping {cfg.settle_damping:g} 1/s from the geostatic state"),
+               capture_stress=cfg.capture_stress,
                lem_fos=bishop["fos"], lem_method="simplified Bishop, circular search",
                lem_spencer_fos=spencer["fos"],
                lem_circle=dict(xc=bishop["xc"], yc=bishop["yc"], R=bishop["R"]),
@@ -296,10 +320,12 @@ def factor_of_safety(cfg, opts, out, lower=1.0, upper=3.0, tol=0.01, t_end=8.0, 
 
 
 def yield_acceleration(cfg, opts, out, lower=0.0, upper=1.0, tol=0.01, ramp=1.0, hold=6.0,
-                       log=print, model=None, sides="roller"):
+                       log=print, model=None, sides="roller", capture_stress=CAPTURE_STRESS):
     """Pseudo-static k_y (in g) on ``cfg`` (or ``model``, as :func:`factor_of_safety`) with
-    ``sides`` (see :func:`run_pseudo_static`); writes OUT/yield_acc.json and OUT/yield_acc.png."""
+    ``sides`` (see :func:`run_pseudo_static`) and ``capture_stress`` (None: cfg's); writes
+    OUT/yield_acc.json and OUT/yield_acc.png."""
     from .reference import limit_equilibrium as lem
+    cfg = with_surface(cfg, capture_stress)
     if not (0 <= lower < upper):
         raise ConfigError(f"the k bracket must satisfy 0 <= lower < upper, got [{lower}, {upper}]")
     _positive_opt("hold", hold)
@@ -321,7 +347,7 @@ def yield_acceleration(cfg, opts, out, lower=0.0, upper=1.0, tol=0.01, ramp=1.0,
                                     f"ramped over {ramp:g} s and held {hold:g} s (judged over the "
                                     f"hold), damping {cfg.settle_damping:g} 1/s, {sides} "
                                     f"sides"),
-               sides=sides,
+               sides=sides, capture_stress=cfg.capture_stress,
                lem_ky_g=ky["ky_g"], lem_method="simplified Bishop, circular search",
                dp=cfg.dp, kh=cfg.kh, method=cfg.method, trials=trials,
                wall_s=round(time.perf_counter() - t0, 1), config=_config(cfg, model))
@@ -374,7 +400,7 @@ def _cli(kind, argv):
     """``taichi-sph fos|yield-acc slope_collapse|MODEL.toml [flags] [--lower L --upper U ...]``."""
     from . import backend as _backend
     from .config import RunOptions, SlopeConfig
-    from .runner import config_from_args
+    from .runner import config_from_args, given_dests, read_config_file
     from .scenes import slope_collapse as sc
     if not argv or argv[0].startswith("-"):
         raise ConfigError(f"usage: taichi-sph {kind} slope_collapse|MODEL.toml [flags] "
@@ -393,6 +419,7 @@ def _cli(kind, argv):
             model = dataclasses.replace(model, dp=a.dp)
             mdl.check_geometry(model)
         cfg = model.slope_config()
+        named = "capture_stress" in dict(model.numerics)
         out = a.out if a.out != "renders/<model name>" else f"renders/{model.name}/{name}"
         opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision or "f32", out=out,
                           progress=False)
@@ -407,18 +434,23 @@ def _cli(kind, argv):
                                         ignore=("lower", "upper", "window", "ramp", "hold", "tol",
                                                 "sides"))
         opts = dataclasses.replace(opts, progress=False)
+        named = "capture_stress" in given_dests(p, argv) or (
+            a.config is not None and "capture_stress" in read_config_file(a.config,
+                                                                          SlopeConfig)[0])
     else:
         raise ConfigError(f"{kind} works on the slope_collapse scene or a model file (.toml), "
                           f"got {argv[0]!r}")
     _backend.init(opts.arch, opts.threads, opts.precision)
     if kind == "fos":
-        doc = factor_of_safety(cfg, opts, opts.out, a.lower, a.upper, a.tol, a.window, model=model)
+        doc = factor_of_safety(cfg, opts, opts.out, a.lower, a.upper, a.tol, a.window, model=model,
+                               capture_stress=None if named else CAPTURE_STRESS)
         print(f"FoS (strength reduction, dp {cfg.dp:g} m) = {doc['fos']:.3f} in "
               f"[{doc['lower']:.3f}, {doc['upper']:.3f}]; limit equilibrium (Bishop) "
               f"{doc['lem_fos']:.3f}; wrote {Path(opts.out) / 'fos.json'}")
     else:
         doc = yield_acceleration(cfg, opts, opts.out, a.lower, a.upper, a.tol, a.ramp, a.hold,
-                                 model=model, sides=a.sides)
+                                 model=model, sides=a.sides,
+                                 capture_stress=None if named else CAPTURE_STRESS)
         print(f"k_y (pseudo-static, dp {cfg.dp:g} m) = {doc['ky_g']:.3f} g in "
               f"[{doc['lower']:.3f}, {doc['upper']:.3f}]; limit equilibrium (Bishop) "
               f"{doc['lem_ky_g']:.3f} g; wrote {Path(opts.out) / 'yield_acc.json'}")

@@ -158,7 +158,10 @@ def surface(model: mdl.Model):
     top = []
     for x in xs:
         iv = mdl._column_intervals(polys, rhos, x, min(ys), max(ys))
-        top.append(max(s[1] for s in iv))
+        # a column of no height (a face running down to a corner of the section) is the
+        # vertex's own height
+        top.append(max(s[1] for s in iv) if iv else
+                   max(p[1] for r in model.regions for p in r.polygon if p[0] == x))
     return np.column_stack([xs, top])
 
 

@@ -140,7 +140,8 @@ def build(cfg: SlopeConfig, motion, uniform_constants: bool = True, structure=No
                      damping=cfg.damping, gravity=cfg.gravity, av_alpha=cfg.viscosity_alpha,
                      av_beta=cfg.viscosity_beta, art_stress=cfg.art_stress, capture=True,
                      capture_eps=capture_threshold(cfg.capture_eps, cfg.kh, cfg.capture_relative),
-                     motion_acc=motion.acc, motion_dt=motion.dt, softening=softening,
+                     capture_stress=cfg.capture_stress, motion_acc=motion.acc,
+                     motion_dt=motion.dt, softening=softening,
                      dp=cfg.dp, probes=st.probes, record_every=rec_every, n_records=n_rec,
                      sort_every=cfg.sort_every, skin=cfg.skin,
                      pair_lists=cfg.pair_lists or cfg.art_stress > 0 or cfg.rebuild_every > 1,
@@ -570,6 +571,8 @@ HELP = {
     "cfl": "time step over dp / Vp", "frame_dt": "HDF5 frame interval [s]",
     "render_dt": "video frame interval [s]",
     "capture_eps": "capture threshold, relative to the straight-edge |psi|h (default 0.9)",
+    "capture_stress": "a captured particle's stress: zero (the paper's) or kept (with plain "
+                      "SPH's gradients there)",
     "viscosity_alpha": "Monaghan's artificial viscosity alpha",
     "viscosity_beta": "Monaghan's artificial viscosity beta",
     "art_stress": "Gray-Monaghan artificial stress epsilon (0 = off)",
