@@ -60,8 +60,9 @@ COLLAPSE_NUMERICS = ("cfl", "viscosity_alpha", "viscosity_nu", "viscosity_beta",
 
 #: [numerics] keys: SlopeConfig fields a model may set (the numerical parameters of the run)
 NUMERICS = ("cfl", "capture_eps", "capture_relative", "capture_stress", "viscosity_alpha",
-            "viscosity_beta", "art_stress", "jaumann", "rebuild_every", "sort_every", "skin", "pair_lists",
-            "softening_length", "softening_strain", "nonlocal_m", "gravity", "settle_damping")
+            "viscosity_beta", "art_stress", "jaumann", "rebuild_every", "sort_every", "skin",
+            "pair_lists", "softening_length", "softening_strain", "nonlocal_m", "gravity",
+            "settle_damping")
 #: [numerics] keys of a fixed-particle ground: Ground2DConfig fields
 GROUND_NUMERICS = ("cfl", "viscosity_alpha", "viscosity_beta", "momentum", "laplacian_alpha",
                    "dispersion", "hyper_alpha", "dispersion_plastic", "balance", "gravity")
