@@ -129,3 +129,18 @@ def test_given_fos_on_a_model_naming_the_stress_free_surface_then_its_skin_fails
     assert r.returncode == 2, r.stderr[-2000:]
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("error: ")]
     assert len(lines) == 1 and "F = 1" in lines[0] and "Traceback" not in r.stderr, r.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("flags,expected", [((), "kept"), (("--capture-stress", "zero"), "zero")])
+def test_given_fos_on_the_slope_scene_then_a_named_capture_stress_is_kept_as_named(
+        tmp_path, flags, expected):
+    import json
+    r = subprocess.run([sys.executable, "-m", "taichi_sph.cli", "fos", "slope_collapse", "--dp",
+                        "1", *flags, "--lower", "1", "--upper", "8", "--tol", "2", "--window",
+                        "0.3", "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                       cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads((tmp_path / "o" / "fos.json").read_text())
+    assert doc["capture_stress"] == expected
+    assert doc["config"]["capture_stress"] == expected
