@@ -248,3 +248,18 @@ def test_given_the_model_parity_benchmark_at_dp_1m_then_case3_and_the_layers_are
     assert [row["case"] for row in rows] == ["case3", "layers"]
     assert all(row["differ"] == "none" and row["steps_scene"] == row["steps_model"] != "0"
                for row in rows)
+
+
+# ------------------------------------------------------------------ capture_skin.py
+@pytest.mark.slow
+def test_given_capture_skin_at_dp_1_then_the_kept_surface_holds_the_face_the_stress_free_does_not(
+        tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "capture_skin.py"), "--dp", "1",
+                        "--variants", "default,kept", "--threads", "2", "--out", str(tmp_path)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    cols, rows = read_csv(tmp_path / "capture_skin.csv")
+    assert cols[:3] == ["variant", "dp", "face_angle_deg"] and "skin_max_u_m" in cols
+    by = {row["variant"]: row for row in rows}
+    assert float(by["default"]["motion_ratio"]) >= 1.0 > float(by["kept"]["motion_ratio"])
+    assert float(by["kept"]["skin_max_u_m"]) < 0.01 < float(by["default"]["skin_max_u_m"])
