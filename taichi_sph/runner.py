@@ -312,6 +312,34 @@ def run_launches(stops, *, start: int, dt: float, launch, checkpoint,
     return done, None
 
 
+def run_1d_launches(solver, ps, advance, *, n_steps: int, chunk: int, frame_steps, grab,
+                    progress, dt: float, start: int, resume, checkpoint,
+                    checkpoint_every: float | None = None):
+    """A 1D run's stepping: launches of ``advance(first_step, n)`` ending at every frame step
+    and every ``chunk`` steps, each followed by a finiteness check of the solver's ``vmax``,
+    the frame (``grab(step)``) where one is due and ``progress``; frame 0 first unless
+    ``resume``d. Signals and checkpoints as :func:`run_launches`. Returns (the steps done, the
+    stop or None, the wall time of the stepping [s])."""
+    import math
+    import taichi as ti
+    stops = sorted(set(frame_steps) | set(range(0, n_steps, chunk)) | {n_steps})
+    t_run = time.perf_counter()
+    if 0 in frame_steps and resume is None:
+        grab(0)
+
+    def launch(n0, stop):
+        advance(n0, stop - n0)
+        if not math.isfinite(float(solver.vmax[None])):
+            check_finite("velocity", ps.v.to_numpy(), stop, stop * dt)
+        if stop in frame_steps:
+            grab(stop)
+        progress.update(stop * dt, stop)
+    done, stopped = run_launches(stops, start=start, dt=dt, launch=launch, checkpoint=checkpoint,
+                                 checkpoint_every=checkpoint_every)
+    ti.sync()
+    return done, stopped, time.perf_counter() - t_run
+
+
 def cli_main(fn, argv=None) -> int:
     """Run fn(argv) turning project errors into one clear line and exit code 2."""
     try:

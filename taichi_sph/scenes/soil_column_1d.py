@@ -316,7 +316,7 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
     the checkpoint on (the file holds them all)."""
     import taichi as ti
     from ..io import checkpoint as _ckpt
-    from ..runner import run_launches
+    from ..runner import run_1d_launches
     if inputs is None:
         inputs = load_inputs(cfg, profile, motion)
     t_build = time.perf_counter()
@@ -355,22 +355,10 @@ def simulate(cfg: SoilColumnConfig, opts: RunOptions | None = None, writer=None,
 
     prog = Progress(inputs.t_end, ps.n, enabled=progress, desc=SCENE)
     chunk = max(1, n_steps // (100 if progress else 10))     # launches between checks
-    stops = sorted(set(frame_steps) | set(range(0, n_steps, chunk)) | {n_steps})
-    t_run = time.perf_counter()
-    if 0 in frame_steps and resume is None:
-        grab(0)
-
-    def launch(n0, stop):
-        solver.advance(n0, stop - n0, dt, load, tab["body"], tab["vin"])
-        if not math.isfinite(float(solver.vmax[None])):
-            check_finite("velocity", ps.v.to_numpy(), stop, stop * dt)
-        if stop in frame_steps:
-            grab(stop)
-        prog.update(stop * dt, stop)
-    done, stopped = run_launches(stops, start=start, dt=dt, launch=launch,
-                                 checkpoint=save_checkpoint, checkpoint_every=checkpoint_every)
-    ti.sync()
-    wall = time.perf_counter() - t_run
+    done, stopped, wall = run_1d_launches(
+        solver, ps, lambda n0, n: solver.advance(n0, n, dt, load, tab["body"], tab["vin"]),
+        n_steps=n_steps, chunk=chunk, frame_steps=frame_steps, grab=grab, progress=prog, dt=dt,
+        start=start, resume=resume, checkpoint=save_checkpoint, checkpoint_every=checkpoint_every)
     prog.close()
     del t0
 

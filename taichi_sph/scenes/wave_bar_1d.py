@@ -75,7 +75,7 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
     :func:`taichi_sph.scenes.soil_column_1d.simulate`; a resumed run's ``frames`` hold those
     from the checkpoint on)."""
     from ..io import checkpoint as _ckpt
-    from ..runner import run_launches
+    from ..runner import run_1d_launches
     t_build = time.perf_counter()
     m = build(cfg)
     ps, solver, dt, n_steps = m["ps"], m["solver"], m["dt"], m["n_steps"]
@@ -112,23 +112,11 @@ def simulate(cfg: WaveBarConfig, opts: RunOptions, writer=None, progress: bool =
             written[0] += 1
 
     prog = Progress(cfg.t_end, ps.n, enabled=progress, desc=SCENE)
-    stops = sorted(set(frame_steps) | set(range(0, n_steps, max(1, n_steps // 50))) | {n_steps})
-    t_run = time.perf_counter()
-    if 0 in frame_steps and resume is None:
-        grab(0)
-
-    def launch(n0, stop):
-        solver.advance(n0, stop - n0, dt, load, zeros, zeros)
-        if not math.isfinite(float(solver.vmax[None])):
-            check_finite("velocity", ps.v.to_numpy(), stop, stop * dt)
-        if stop in frame_steps:
-            grab(stop)
-        prog.update(stop * dt, stop)
-    done, stopped = run_launches(stops, start=start, dt=dt, launch=launch,
-                                 checkpoint=save_checkpoint, checkpoint_every=checkpoint_every)
-    import taichi as ti
-    ti.sync()
-    wall = time.perf_counter() - t_run
+    done, stopped, wall = run_1d_launches(
+        solver, ps, lambda n0, n: solver.advance(n0, n, dt, load, zeros, zeros),
+        n_steps=n_steps, chunk=max(1, n_steps // 50), frame_steps=frame_steps, grab=grab,
+        progress=prog, dt=dt, start=start, resume=resume, checkpoint=save_checkpoint,
+        checkpoint_every=checkpoint_every)
     prog.close()
     nrec = done // m["record_every"] + 1             # the records of the steps done
     tp = np.arange(nrec) * dt * m["record_every"]
