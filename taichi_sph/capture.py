@@ -20,18 +20,16 @@ What a captured particle's stress is (``stress``, compile-time):
 """
 import taichi as ti
 
+from .config import CAPTURE_STRESSES
 from .particles import FLAG_BOUNDARY
-
-#: what a captured particle's stress is (see the module doc)
-CAPTURE_STRESS = ("zero", "kept")
 
 
 @ti.data_oriented
 class CrackCapture:
     def __init__(self, solver, eps: float, stress: str = "zero"):
-        if stress not in CAPTURE_STRESS:
+        if stress not in CAPTURE_STRESSES:
             from .errors import ConfigError
-            raise ConfigError(f"capture_stress must be one of {', '.join(CAPTURE_STRESS)}, "
+            raise ConfigError(f"capture_stress must be one of {', '.join(CAPTURE_STRESSES)}, "
                               f"got {stress!r}")
         self.s = solver
         self.eps = float(eps)

@@ -17,6 +17,8 @@ from .errors import ConfigError
 ARCHS = ("cpu", "cuda", "vulkan", "metal", "opengl", "gpu")
 PRECISIONS = ("f32", "f64")
 METHODS = ("sph", "cspm")
+#: what a captured boundary particle's stress is (taichi_sph/capture.py)
+CAPTURE_STRESSES = ("zero", "kept")
 #: how the motion enters a ground on a soil profile: the base's own, or a rock outcrop's
 INPUTS = ("within", "outcrop")
 
@@ -486,7 +488,7 @@ class SlopeConfig(_Config):
                               f"phi_residual ({self.phi_residual} deg)")
         _in_range("cfl", self.cfl, 0.0, 1.0, lo_open=True)
         _positive("capture_eps", self.capture_eps)
-        _choice("capture_stress", self.capture_stress, ("zero", "kept"))
+        _choice("capture_stress", self.capture_stress, CAPTURE_STRESSES)
         _optional_positive("pga", self.pga)
         _optional_positive("t_end", self.t_end)
         _count("rebuild_every", self.rebuild_every)
