@@ -10,6 +10,11 @@ limit-equilibrium reference (simplified Bishop, peak strength) -- see
 :func:`taichi_sph.scenes.slope_collapse.newmark_estimates`.
 
     python benchmarks/newmark_compare.py [--dp 1.0] [--pga 1.0,1.4] [--records NAME,...]
+        [--set capture_stress="kept"] [--no-decoupled]
+
+``--set`` overrides configuration fields (TOML values) of the SPH runs (``capture_stress =
+"kept"``: the surface the stability analyses stand on); ``--no-decoupled`` leaves the decoupled
+columns out (nan).
 
 Beside it, the decoupled analysis (Makdisi & Seed 1978; Bray & Rathje 1998): the same slope
 run elastic (the strength out of reach) under the same motion gives the average horizontal
@@ -28,6 +33,7 @@ substring). Writes ``OUT/newmark_compare.csv`` (appended as each run ends) and
 """
 import argparse
 import csv
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -68,7 +74,6 @@ def sliding_mass_acceleration(cfg, motion, circle, opts, damping=None):
     """(t, k_avg [g]) of the mass above ``circle`` = (xc, yc, R) in an elastic run of cfg's
     slope under ``motion`` (t from the start of the shaking), with ``damping`` [1/s] (None:
     cfg's)."""
-    import dataclasses
     from taichi_sph.reference import newmark as nm
     from taichi_sph.scenes.slope_collapse import simulate
     big = 1e15                                    # Pa: a strength no stress here reaches
@@ -161,7 +166,12 @@ def main(argv=None):
     p.add_argument("--newmark-only", type=float, default=None, metavar="KY",
                    help="only the rigid-block Newmark displacement at this k_y [g] for each "
                         "record and PGA (no SPH), e.g. the SPH's own k_y")
+    p.add_argument("--set", default="", help="KEY=VALUE[,KEY=VALUE]: config overrides (TOML values)")
+    p.add_argument("--no-decoupled", action="store_true", help="leave the decoupled columns out")
     a = p.parse_args(argv)
+    import tomllib
+    over = {k.strip(): tomllib.loads(f"v = {v}")["v"]
+            for k, v in (kv.split("=", 1) for kv in a.set.split(",") if kv.strip())}
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "newmark_compare.csv"
@@ -197,18 +207,26 @@ def main(argv=None):
             cfg = SlopeConfig(dp=a.dp, softening="none", render=False, pga=pga, ky_g=ky,
                               motion=None if rec is None else str(rec),
                               motion_units=None if rec is None else "g")
+            if over:
+                cfg = dataclasses.replace(cfg, **over)
             motion = shaking_motion(cfg)
             t0 = time.perf_counter()
             opts = RunOptions(precision=a.precision, progress=False)
             res = simulate(cfg, opts, motion=motion)
             d = res["hist"]["crest_disp"][-1]
             nm = newmark_estimates(cfg, motion)
-            th, k_avg = sliding_mass_acceleration(cfg, motion, circle, opts)
-            dec = decoupled_newmark(th, k_avg, ky)
-            c5 = 4.0 * np.pi * HEA_ZETA / nm["ts_s"]
-            th5, k5 = sliding_mass_acceleration(cfg, motion, circle, opts, damping=c5)
-            dec5 = decoupled_newmark(th5, k5, ky)
+            if a.no_decoupled:
+                th = th5 = None
+                k_avg = k5 = np.array([np.nan])
+                dec = dec5 = float("nan")
+            else:
+                th, k_avg = sliding_mass_acceleration(cfg, motion, circle, opts)
+                dec = decoupled_newmark(th, k_avg, ky)
+                c5 = 4.0 * np.pi * HEA_ZETA / nm["ts_s"]
+                th5, k5 = sliding_mass_acceleration(cfg, motion, circle, opts, damping=c5)
+                dec5 = decoupled_newmark(th5, k5, ky)
             row = dict(record=motion.name, pga_g=pga, dp=a.dp, ky_g=round(ky, 4),
+                       capture_stress=cfg.capture_stress,
                        sph_crest_m=f"{float(np.hypot(*d)):.4f}", sph_dx_m=f"{d[0]:.4f}",
                        newmark_rigid_m=f"{nm['newmark_rigid_m']:.4f}",
                        newmark_decoupled_m=f"{dec:.4f}", hea_max_g=f"{np.abs(k_avg).max():.3f}",

@@ -14,7 +14,10 @@ every ``--dp``. Measured per run (from the settled state):
   that started within :data:`PATCH_RADIUS` of the crest (``patch_u_end``), the final |mean u|
   of the displaced particles (the shift of their centroid, ``mass_shift_m``), and how far the
   deposit's front lies beyond the toe (the 1st percentile of the displaced particles' final
-  x, ``front_m``).
+  x, ``front_m``);
+* how far the displaced mass is from moving as one rigid body: the RMS distance of its
+  particles' final positions from the best rigid motion (translation and rotation, least
+  squares) of their starting positions (``rigid_rms_m``; 0 for a block that slides whole).
 
     python benchmarks/slope_resolution.py --dp 1,0.5,0.25 --variants default,paper
     python benchmarks/slope_resolution.py --dp 0.5 --variants alpha0,alpha0.05,alpha0.2
@@ -24,6 +27,9 @@ SlopeConfig fields, e.g. ``cfl=0.25``). Rows are appended to ``OUT/slope_resolut
 run ends (so a stopped study keeps what it measured); ``--plot`` draws ``slope_resolution.png``
 from that table; each run's final state (positions, displacements, the crest's history) is kept
 in ``OUT/final_VARIANT_dpDP.npz``. ``--quick`` (the CI smoke run): dp 2 m, 1 s of shaking.
+``--strain-map VARIANT`` draws ``strain_map_VARIANT.png`` from the kept final states of that
+variant (one panel per dp): the shear strain of the final displacement field, where the slide
+sheared.
 """
 import argparse
 import csv
@@ -64,7 +70,7 @@ VARIANTS = {
 
 FIELDS = ["variant", "overrides", "dp", "n_particles", "u_2s", "u_4s", "u_8s", "u_end",
           "dx_end", "dy_end", "displaced_area_m2", "slip_depth_m", "t_end_s", "wall_s", "status",
-          "patch_u_end", "mass_shift_m", "front_m"]
+          "patch_u_end", "mass_shift_m", "front_m", "rigid_rms_m"]
 
 #: radius of the crest patch [m] (chosen: a fixed physical size, four spacings at dp 0.25 m)
 PATCH_RADIUS = 1.0
@@ -107,6 +113,67 @@ def slip_depth(x0, u, crest_xy, dp):
     return float(depth[k - 1] + f * (depth[k] - depth[k - 1]))
 
 
+def rigid_rms(x0, x):
+    """RMS distance of the points x from the least-squares rigid motion (rotation and
+    translation) of x0 (2D Kabsch)."""
+    a = x0 - x0.mean(axis=0)
+    b = x - x.mean(axis=0)
+    uu, _, vt = np.linalg.svd(a.T @ b)
+    d = np.sign(np.linalg.det(vt.T @ uu.T))
+    rot = vt.T @ np.diag([1.0, d]) @ uu.T
+    r = b - a @ rot.T
+    return float(np.sqrt((r ** 2).sum(axis=1).mean()))
+
+
+def shear_strain(x0, u, dp):
+    """Engineering shear strain of the displacement field u over the starting positions x0:
+    per particle, the least-squares gradient du/dx0 over its neighbours within 2 dp (NaN where
+    they do not span the plane), gamma = sqrt((G_xx - G_yy)^2 + (G_xy + G_yx)^2)."""
+    from scipy.spatial import cKDTree
+    g = np.full(len(x0), np.nan)
+    for i, js in enumerate(cKDTree(x0).query_ball_point(x0, 2.01 * dp)):
+        dx = x0[js] - x0[i]
+        a = dx.T @ dx
+        if len(js) < 4 or np.linalg.cond(a) > 1e6:
+            continue
+        grad = np.linalg.solve(a, dx.T @ (u[js] - u[i])).T
+        g[i] = math.hypot(grad[0, 0] - grad[1, 1], grad[0, 1] + grad[1, 0])
+    return g
+
+
+def strain_map(out, variant):
+    """Draw OUT/strain_map_VARIANT.png from OUT/final_VARIANT_dp*.npz (one panel per dp)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    tag = variant.replace(";", "_").replace("=", "")
+    files = sorted(Path(out).glob(f"final_{tag}_dp*.npz"),
+                   key=lambda f: -float(f.stem.rsplit("_dp", 1)[1]))
+    if not files:
+        raise SystemExit(f"error: no final states of variant {variant!r} in {out}")
+    fig, axes = plt.subplots(len(files), 1, figsize=(9, 3.3 * len(files)), dpi=100, squeeze=False)
+    for ax, f in zip(axes[:, 0], files):
+        dp = float(f.stem.rsplit("_dp", 1)[1])
+        d = np.load(f)
+        x, u = d["x"], d["u"]
+        x0 = x - u
+        g = shear_strain(x0, u, dp)
+        moved = np.linalg.norm(u, axis=1) > 0.5
+        rr = rigid_rms(x0[moved], x[moved]) if moved.sum() > 2 else float("nan")
+        sc = ax.scatter(x[:, 0], x[:, 1], c=np.log10(np.clip(g, 1e-3, None)), s=max(0.3, 8 * dp),
+                        vmin=-2.0, vmax=0.5, cmap="viridis", linewidths=0)
+        ax.set_aspect("equal")
+        ax.set_title(f"dp {dp:g} m: crest |u| {np.linalg.norm(d['crest_disp'][-1]):.2f} m, "
+                     f"displaced mass off a rigid motion by {rr:.2f} m RMS", fontsize=9)
+        ax.set_ylabel("y [m]")
+    axes[-1, 0].set_xlabel("x [m] (final positions)")
+    fig.colorbar(sc, ax=axes[:, 0], label="log10 shear strain of the final displacement")
+    png = Path(out) / f"strain_map_{tag}.png"
+    fig.savefig(png)
+    plt.close(fig)
+    return png
+
+
 def measure(res, cfg):
     t = res["hist"]["t"]
     d = res["hist"]["crest_disp"]
@@ -130,7 +197,8 @@ def measure(res, cfg):
                 dx_end=float(d[-1, 0]), dy_end=float(d[-1, 1]), displaced_area_m2=area,
                 slip_depth_m=slip_depth(x0, u, (crest[0], top), cfg.dp), t_end_s=float(t[-1]),
                 patch_u_end=float(np.linalg.norm(u[patch].mean(axis=0))),
-                mass_shift_m=mass_shift, front_m=front)
+                mass_shift_m=mass_shift, front_m=front,
+                rigid_rms_m=rigid_rms(x0[moved], fin["x"][moved]) if moved.sum() > 2 else 0.0)
 
 
 def run_one(dp, overrides, precision, t_end=None, keep=None):
@@ -200,6 +268,8 @@ def main(argv=None):
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "out"))
     p.add_argument("--plot", action="store_true", help="only draw the plot from the table")
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--strain-map", metavar="VARIANT", default=None,
+                   help="only draw the shear-strain map of VARIANT's kept final states")
     p.add_argument("--no-progress", action="store_true", help="accepted for uniformity")
     a = p.parse_args(argv)
     out = Path(a.out)
@@ -207,6 +277,9 @@ def main(argv=None):
     path = out / "slope_resolution.csv"
     if a.plot:
         print(f"wrote {plot(path, out / 'slope_resolution.png')}")
+        return 0
+    if a.strain_map is not None:
+        print(f"wrote {strain_map(out, a.strain_map)}")
         return 0
     if a.quick:
         a.dp, a.t_end = "2.0", 1.0
@@ -233,7 +306,7 @@ def main(argv=None):
                   f"{row['u_2s']:.3f} {row['u_4s']:.3f} {row['u_8s']:.3f} {row['u_end']:.3f} m, "
                   f"area {row['displaced_area_m2']:.1f} m2, slip depth {row['slip_depth_m']:.2f} m, "
                   f"patch {row['patch_u_end']:.3f} m, mass shift {row['mass_shift_m']:.3f} m, "
-                  f"front {row['front_m']:.2f} m "
+                  f"front {row['front_m']:.2f} m, off rigid {row['rigid_rms_m']:.3f} m "
                   f"(wall {row['wall_s']:.0f} s)", flush=True)
     print(f"wrote {path}")
     return 0

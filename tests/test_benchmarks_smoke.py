@@ -190,9 +190,33 @@ def test_given_quick_slope_resolution_then_the_table_has_each_variant_and_its_me
     for r in rows:
         assert float(r["u_end"]) >= 0 and float(r["displaced_area_m2"]) >= 0
         assert float(r["t_end_s"]) == pytest.approx(1.0, abs=0.26)
-        assert np.isfinite([float(r[k]) for k in ("patch_u_end", "mass_shift_m", "front_m")]).all()
+        assert np.isfinite([float(r[k]) for k in ("patch_u_end", "mass_shift_m", "front_m",
+                                                   "rigid_rms_m")]).all()
     fin = np.load(tmp_path / "final_default_dp2.npz")
     assert fin["x"].shape == fin["u"].shape and len(fin["t"]) == len(fin["crest_disp"])
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "slope_resolution.py"),
+                        "--out", str(tmp_path), "--strain-map", "default"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "strain_map_default.png").stat().st_size > 10_000
+
+
+def test_given_a_rotated_block_and_a_sheared_one_then_only_the_shear_is_off_a_rigid_motion():
+    """slope_resolution.rigid_rms: a lattice turned by 5 degrees and moved by (-1.5, -0.7) m is
+    a rigid motion (0 to round-off); the same lattice in simple shear u_x = 0.2 y is not, by
+    the RMS of the best fit's residual (> 0.1 m on this 4 m block). shear_strain of that shear
+    is 0.2 at every particle whose neighbours span the plane."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from slope_resolution import rigid_rms, shear_strain
+    g = np.arange(0.0, 4.01, 0.25)
+    x0 = np.array([[a, b] for a in g for b in g])
+    c, s = np.cos(np.radians(5.0)), np.sin(np.radians(5.0))
+    moved = x0 @ np.array([[c, s], [-s, c]]) + [-1.5, -0.7]
+    assert rigid_rms(x0, moved) < 1e-12
+    u = np.stack([0.2 * x0[:, 1], np.zeros(len(x0))], 1)
+    assert rigid_rms(x0, x0 + u) > 0.1
+    gam = shear_strain(x0, u, 0.25)
+    assert np.isfinite(gam).all() and gam == pytest.approx(0.2, abs=1e-12)
 
 
 def test_given_a_slid_block_then_the_patch_centroid_and_front_measures_follow_it():
