@@ -27,6 +27,9 @@ slope's period 4H/Vs = 0.24 s) and, in ``newmark_decoupled5_m``, 5 % of critical
 period (c = 4 pi zeta / Ts = 2.6 1/s; 5 % is chosen, a small-strain soil damping: the two
 columns show how much the answer moves with it).
 
+Beside the crest's displacement, ``sph_mass_m``: the |mean u| at the end of the particles that
+started inside that critical circle (the sliding mass the rigid block stands for).
+
 Records: the packaged Kobe NIS090 and ``../shared/motions/suite/*.csv`` (``--records`` picks by
 substring). Writes ``OUT/newmark_compare.csv`` (appended as each run ends) and
 ``OUT/newmark_compare.png``.
@@ -94,6 +97,17 @@ def sliding_mass_acceleration(cfg, motion, circle, opts, damping=None):
     tm = np.arange(len(motion.acc)) * motion.dt
     a_base = np.interp(t, tm, np.asarray(motion.acc), right=0.0)
     return t, (np.gradient(vx, t) + a_base) / nm.G
+
+
+def sliding_mass_displacement(final, circle):
+    """|mean u| at the end of the particles that started (settled) inside the critical circle
+    (xc, yc, R): the SPH's counterpart of the rigid block's displacement, which is the sliding
+    mass's and not one point's."""
+    xc, yc, R = circle
+    u = final["displacement"]
+    x0 = final["x"] - u
+    inside = np.hypot(x0[:, 0] - xc, x0[:, 1] - yc) < R
+    return float(np.linalg.norm(u[inside].mean(axis=0))) if inside.any() else float("nan")
 
 
 def decoupled_newmark(t, k_avg, ky):
@@ -214,6 +228,7 @@ def main(argv=None):
             opts = RunOptions(precision=a.precision, progress=False)
             res = simulate(cfg, opts, motion=motion)
             d = res["hist"]["crest_disp"][-1]
+            mass = sliding_mass_displacement(res["final"], circle)
             nm = newmark_estimates(cfg, motion)
             if a.no_decoupled:
                 th = th5 = None
@@ -228,6 +243,7 @@ def main(argv=None):
             row = dict(record=motion.name, pga_g=pga, dp=a.dp, ky_g=round(ky, 4),
                        capture_stress=cfg.capture_stress,
                        sph_crest_m=f"{float(np.hypot(*d)):.4f}", sph_dx_m=f"{d[0]:.4f}",
+                       sph_mass_m=f"{mass:.4f}",
                        newmark_rigid_m=f"{nm['newmark_rigid_m']:.4f}",
                        newmark_decoupled_m=f"{dec:.4f}", hea_max_g=f"{np.abs(k_avg).max():.3f}",
                        newmark_decoupled5_m=f"{dec5:.4f}", hea5_max_g=f"{np.abs(k5).max():.3f}",

@@ -16,7 +16,9 @@ limit-equilibrium reference on their polygon sections. Each is
 ``--set`` overrides configuration fields (TOML values) of every case, e.g. ``capture_eps=100``
 (no boundary capture: every particle keeps its stress and CSPM's gradients) or
 ``capture_stress="zero"`` (the captured surface stress-free, the main job's default, where the
-analyses keep its stress: ``taichi_sph.stability.CAPTURE_STRESS``); the rows carry it as
+analyses keep its stress: ``taichi_sph.stability.CAPTURE_STRESS``) or ``kinematics="large"``
+(the particles moving, where the analyses hold them: ``taichi_sph.stability.KINEMATICS``); the
+rows carry it as
 ``variant``. ``--keep`` (with ``--trial``) keeps each trial's frames for a look at where it
 moved. ``--sides free-field`` runs the k_y cases on free-field columns instead of rollers
 (the variant ``free_field``). ``--trial V[,V...]``: one run at each k (``_ky`` cases) or F (``_fos``), the run one
@@ -90,9 +92,8 @@ def main(argv=None):
                 cfg = SlopeConfig(dp=dp, render=False)
             if over:
                 cfg = dataclasses.replace(cfg, **over)
-            # the analyses' surface (stability.CAPTURE_STRESS) unless --set names it
-            surface = None if "capture_stress" in over else stability.CAPTURE_STRESS
-            cfg = stability.with_surface(cfg, surface)
+            # the analyses' surface and kinematics (stability.ANALYSIS) unless --set names them
+            cfg = stability.with_surface(cfg, **stability.analysis_settings(over))
             if a.trial is not None:
                 import time
                 from taichi_sph.scenes.model_2d import downslope
@@ -125,12 +126,13 @@ def main(argv=None):
             lo, hi = BRACKETS[case] if a.bracket is None else map(float, a.bracket.split(","))
             if case.endswith("fos"):
                 d = stability.factor_of_safety(cfg, opts, where, lo, hi, model=model,
-                                               capture_stress=None)
+                                               capture_stress=None, kinematics=None)
                 row = dict(case=case, dp=dp, sph=d["fos"], lower=d["lower"], upper=d["upper"],
                            lem_bishop=d["lem_fos"], lem_spencer=d["lem_spencer_fos"])
             else:
                 d = stability.yield_acceleration(cfg, opts, where, lower=lo, upper=hi, model=model,
-                                                 sides=a.sides, capture_stress=None)
+                                                 sides=a.sides, capture_stress=None,
+                                                 kinematics=None)
                 row = dict(case=case, dp=dp, sph=d["ky_g"], lower=d["lower"], upper=d["upper"],
                            lem_bishop=d["lem_ky_g"], lem_spencer="")
             row["variant"] = tag

@@ -19,6 +19,9 @@ PRECISIONS = ("f32", "f64")
 METHODS = ("sph", "cspm")
 #: what a captured boundary particle's stress is (taichi_sph/capture.py)
 CAPTURE_STRESSES = ("zero", "kept")
+#: a Lagrangian solid's kinematics: the particles move (large deformation) or stay at their
+#: starting positions (small deformation)
+KINEMATICS = ("large", "small")
 #: how the motion enters a ground on a soil profile: the base's own, or a rock outcrop's
 INPUTS = ("within", "outcrop")
 
@@ -385,7 +388,12 @@ class SlopeConfig(_Config):
     (``capture_relative = false``, the paper's form: its 0.5 is 0.87 of the edge value at kh 2.5
     and 0.99 at kh 2.0); capture_stress: a captured particle's stress, ``zero`` (the paper's)
     or ``kept`` (its own, with plain SPH's gradients there: a weakly traction-free surface that
-    keeps the stress along it; see taichi_sph/capture.py); viscosity_alpha/beta:
+    keeps the stress along it; see taichi_sph/capture.py); kinematics: ``large`` (the default:
+    the particles move, neighbours, kernels and the capture follow them) or ``small`` (the
+    particles stay where the run starts and integrate their displacement, the kernels and
+    neighbours those of the starting geometry: small-deformation analysis, as strength
+    reduction by finite elements or differences is made; see taichi_sph/stability.py);
+    viscosity_alpha/beta:
     Monaghan artificial viscosity; art_stress: Gray-Monaghan artificial stress epsilon;
     jaumann: Jaumann stress rate; rebuild_every: neighbour rebuild interval (1 = every step);
     sort_every: steps between re-sorting the particles into cell order for memory locality
@@ -440,6 +448,7 @@ class SlopeConfig(_Config):
     capture_eps: float = 0.9
     capture_relative: bool = True
     capture_stress: str = "zero"
+    kinematics: str = "large"
     viscosity_alpha: float = 0.1
     viscosity_beta: float = 0.0
     art_stress: float = 0.0
@@ -489,6 +498,7 @@ class SlopeConfig(_Config):
         _in_range("cfl", self.cfl, 0.0, 1.0, lo_open=True)
         _positive("capture_eps", self.capture_eps)
         _choice("capture_stress", self.capture_stress, CAPTURE_STRESSES)
+        _choice("kinematics", self.kinematics, KINEMATICS)
         _optional_positive("pga", self.pga)
         _optional_positive("t_end", self.t_end)
         _count("rebuild_every", self.rebuild_every)

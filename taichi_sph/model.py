@@ -59,7 +59,8 @@ COLLAPSE_NUMERICS = ("cfl", "viscosity_alpha", "viscosity_nu", "viscosity_beta",
                      "rest_hold", "rest_min_t")
 
 #: [numerics] keys: SlopeConfig fields a model may set (the numerical parameters of the run)
-NUMERICS = ("cfl", "capture_eps", "capture_relative", "capture_stress", "viscosity_alpha",
+NUMERICS = ("cfl", "capture_eps", "capture_relative", "capture_stress", "kinematics",
+            "viscosity_alpha",
             "viscosity_beta", "art_stress", "jaumann", "rebuild_every", "sort_every", "skin",
             "pair_lists", "softening_length", "softening_strain", "nonlocal_m", "gravity",
             "settle_damping")

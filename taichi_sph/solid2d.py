@@ -302,6 +302,8 @@ class Solid2D:
     def remember_x0(self):
         for i in range(self.n):
             self.x0[i] = self.ps.x[i]
+            if ti.static(not self.lagrangian):     # fixed particles: their integrated u
+                self.u[i] = ti.Vector.zero(float, 2)
 
     def begin_stage(self, t: float, damping: float, recording: bool, *, origin: bool = False):
         """Start a stage of a run (settling, shaking): the clock at ``t`` [s] (the input motion

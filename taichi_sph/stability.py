@@ -37,6 +37,17 @@ every F (benchmarks/capture_skin.py). With the stress kept the same face stands 
 the paper's slope the factor of safety and k_y come closer to limit equilibrium (benchmarks/
 README.md, "The face's skin under the capture").
 
+The kinematics (both analyses): small deformation (``kinematics = "small"``,
+:data:`KINEMATICS`, unless the configuration names it): the particles stay at their starting
+positions and integrate their displacements, so the kernels, the neighbours and the captured
+surface are those of the starting geometry, as in strength reduction by finite elements or
+differences (Griffiths & Lane 1999; Dawson, Roth & Drescher 1999), where a mechanism that forms
+goes on moving. With the particles moving (``"large"``, the main job's) a slide that forms
+changes the geometry it stands on and may stop: on the shipped examples the cut's slide at
+F = 2.6 and the embankment's spreading from F = 1.3 slow down within the 8 s window, which the
+criterion reads as standing, so the bisection had no answer (benchmarks/README.md, "The
+shipped examples under strength reduction").
+
 The criterion (the same for both): the slope *fails* when it keeps moving: when the body's RMS
 displacement D(t) = sqrt(mean_i |u_i|^2) grows over the second half of the window by at least
 what it reached in the first quarter (``motion_ratio`` = (D(T) - D(T/2)) / D(T/4) >= 1). A slope
@@ -73,6 +84,13 @@ SIDES = ("roller", "free-field")
 #: a captured surface particle's stress in both analyses (SlopeConfig.capture_stress; see the
 #: module's docstring), unless the configuration names it
 CAPTURE_STRESS = "kept"
+
+#: the kinematics of both analyses (SlopeConfig.kinematics; see the module's docstring), unless
+#: the configuration names it
+KINEMATICS = "small"
+
+#: the analyses' own settings, each applied unless the configuration names the field
+ANALYSIS = {"capture_stress": CAPTURE_STRESS, "kinematics": KINEMATICS}
 
 
 def motion_ratio(t, u, floor=0.0):
@@ -277,19 +295,27 @@ def _lem(cfg, model):
     return model_2d.lem_section(model, cfg.gravity), s, s
 
 
-def with_surface(cfg, capture_stress):
-    """cfg with ``capture_stress`` (None: cfg's own)."""
-    return cfg if capture_stress is None else dataclasses.replace(cfg,
-                                                                  capture_stress=capture_stress)
+def with_surface(cfg, capture_stress, kinematics=None):
+    """cfg with ``capture_stress`` and ``kinematics`` (None: cfg's own)."""
+    over = {k: v for k, v in (("capture_stress", capture_stress), ("kinematics", kinematics))
+            if v is not None}
+    return dataclasses.replace(cfg, **over) if over else cfg
+
+
+def analysis_settings(named):
+    """The keyword arguments (capture_stress, kinematics) of the analyses for a configuration
+    that names the fields ``named``: ANALYSIS's value for each field it does not name, None
+    (the configuration's own) for those it does."""
+    return {k: (None if k in named else v) for k, v in ANALYSIS.items()}
 
 
 def factor_of_safety(cfg, opts, out, lower=1.0, upper=3.0, tol=0.01, t_end=8.0, log=print,
-                     model=None, capture_stress=CAPTURE_STRESS):
+                     model=None, capture_stress=CAPTURE_STRESS, kinematics=KINEMATICS):
     """Strength reduction on ``cfg`` (a SlopeConfig; with ``model``, that model file's structure
-    with cfg's numerical settings), with ``capture_stress`` (None: cfg's); writes OUT/fos.json
-    and OUT/fos.png."""
+    with cfg's numerical settings), with ``capture_stress`` and ``kinematics`` (None: cfg's);
+    writes OUT/fos.json and OUT/fos.png."""
     from .reference import limit_equilibrium as lem
-    cfg = with_surface(cfg, capture_stress)
+    cfg = with_surface(cfg, capture_stress, kinematics)
     if not (0 < lower < upper):
         raise ConfigError(f"the F bracket must satisfy 0 < lower < upper, got [{lower}, {upper}]")
     _positive_opt("t_end", t_end)
@@ -306,7 +332,7 @@ def factor_of_safety(cfg, opts, out, lower=1.0, upper=3.0, tol=0.01, t_end=8.0, 
     out.mkdir(parents=True, exist_ok=True)
     doc = dict(fos=fos, lower=lo, upper=hi, criterion=_criterion(f"gravity alone for {t_end:g} s "
                f"with damping {cfg.settle_damping:g} 1/s from the geostatic state"),
-               capture_stress=cfg.capture_stress,
+               capture_stress=cfg.capture_stress, kinematics=cfg.kinematics,
                lem_fos=bishop["fos"], lem_method="simplified Bishop, circular search",
                lem_spencer_fos=spencer["fos"],
                lem_circle=dict(xc=bishop["xc"], yc=bishop["yc"], R=bishop["R"]),
@@ -320,12 +346,13 @@ def factor_of_safety(cfg, opts, out, lower=1.0, upper=3.0, tol=0.01, t_end=8.0, 
 
 
 def yield_acceleration(cfg, opts, out, lower=0.0, upper=1.0, tol=0.01, ramp=1.0, hold=6.0,
-                       log=print, model=None, sides="roller", capture_stress=CAPTURE_STRESS):
+                       log=print, model=None, sides="roller", capture_stress=CAPTURE_STRESS,
+                       kinematics=KINEMATICS):
     """Pseudo-static k_y (in g) on ``cfg`` (or ``model``, as :func:`factor_of_safety`) with
-    ``sides`` (see :func:`run_pseudo_static`) and ``capture_stress`` (None: cfg's); writes
-    OUT/yield_acc.json and OUT/yield_acc.png."""
+    ``sides`` (see :func:`run_pseudo_static`), ``capture_stress`` and ``kinematics`` (None:
+    cfg's); writes OUT/yield_acc.json and OUT/yield_acc.png."""
     from .reference import limit_equilibrium as lem
-    cfg = with_surface(cfg, capture_stress)
+    cfg = with_surface(cfg, capture_stress, kinematics)
     if not (0 <= lower < upper):
         raise ConfigError(f"the k bracket must satisfy 0 <= lower < upper, got [{lower}, {upper}]")
     _positive_opt("hold", hold)
@@ -347,7 +374,7 @@ def yield_acceleration(cfg, opts, out, lower=0.0, upper=1.0, tol=0.01, ramp=1.0,
                                     f"ramped over {ramp:g} s and held {hold:g} s (judged over the "
                                     f"hold), damping {cfg.settle_damping:g} 1/s, {sides} "
                                     f"sides"),
-               sides=sides, capture_stress=cfg.capture_stress,
+               sides=sides, capture_stress=cfg.capture_stress, kinematics=cfg.kinematics,
                lem_ky_g=ky["ky_g"], lem_method="simplified Bishop, circular search",
                dp=cfg.dp, kh=cfg.kh, method=cfg.method, trials=trials,
                wall_s=round(time.perf_counter() - t0, 1), config=_config(cfg, model))
@@ -419,7 +446,7 @@ def _cli(kind, argv):
             model = dataclasses.replace(model, dp=a.dp)
             mdl.check_geometry(model)
         cfg = model.slope_config()
-        named = "capture_stress" in dict(model.numerics)
+        named = set(dict(model.numerics))
         out = a.out if a.out != "renders/<model name>" else f"renders/{model.name}/{name}"
         opts = RunOptions(arch=a.arch, threads=a.threads, precision=a.precision or "f32", out=out,
                           progress=False)
@@ -434,23 +461,21 @@ def _cli(kind, argv):
                                         ignore=("lower", "upper", "window", "ramp", "hold", "tol",
                                                 "sides"))
         opts = dataclasses.replace(opts, progress=False)
-        named = "capture_stress" in given_dests(p, argv) or (
-            a.config is not None and "capture_stress" in read_config_file(a.config,
-                                                                          SlopeConfig)[0])
+        named = set(given_dests(p, argv)) | (
+            set(read_config_file(a.config, SlopeConfig)[0]) if a.config is not None else set())
     else:
         raise ConfigError(f"{kind} works on the slope_collapse scene or a model file (.toml), "
                           f"got {argv[0]!r}")
     _backend.init(opts.arch, opts.threads, opts.precision)
     if kind == "fos":
         doc = factor_of_safety(cfg, opts, opts.out, a.lower, a.upper, a.tol, a.window, model=model,
-                               capture_stress=None if named else CAPTURE_STRESS)
+                               **analysis_settings(named))
         print(f"FoS (strength reduction, dp {cfg.dp:g} m) = {doc['fos']:.3f} in "
               f"[{doc['lower']:.3f}, {doc['upper']:.3f}]; limit equilibrium (Bishop) "
               f"{doc['lem_fos']:.3f}; wrote {Path(opts.out) / 'fos.json'}")
     else:
         doc = yield_acceleration(cfg, opts, opts.out, a.lower, a.upper, a.tol, a.ramp, a.hold,
-                                 model=model, sides=a.sides,
-                                 capture_stress=None if named else CAPTURE_STRESS)
+                                 model=model, sides=a.sides, **analysis_settings(named))
         print(f"k_y (pseudo-static, dp {cfg.dp:g} m) = {doc['ky_g']:.3f} g in "
               f"[{doc['lower']:.3f}, {doc['upper']:.3f}]; limit equilibrium (Bishop) "
               f"{doc['lem_ky_g']:.3f} g; wrote {Path(opts.out) / 'yield_acc.json'}")

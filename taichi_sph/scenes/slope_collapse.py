@@ -136,7 +136,8 @@ def build(cfg: SlopeConfig, motion, uniform_constants: bool = True, structure=No
     crest = next(iter(st.probes.values()))
     shake = cfg.t_end if cfg.t_end is not None else motion.duration + cfg.t_after
     n_rec = int(shake / motion.dt) + 2
-    solver = Solid2D(ps, grid, ops, material, G=st.G, lam=st.lam, lagrangian=True, jaumann=cfg.jaumann,
+    solver = Solid2D(ps, grid, ops, material, G=st.G, lam=st.lam,
+                     lagrangian=cfg.kinematics == "large", jaumann=cfg.jaumann,
                      damping=cfg.damping, gravity=cfg.gravity, av_alpha=cfg.viscosity_alpha,
                      av_beta=cfg.viscosity_beta, art_stress=cfg.art_stress, capture=True,
                      capture_eps=capture_threshold(cfg.capture_eps, cfg.kh, cfg.capture_relative),
@@ -573,6 +574,8 @@ HELP = {
     "capture_eps": "capture threshold, relative to the straight-edge |psi|h (default 0.9)",
     "capture_stress": "a captured particle's stress: zero (the paper's) or kept (with plain "
                       "SPH's gradients there)",
+    "kinematics": "large (the particles move; the default) or small (they stay where the run "
+                  "starts and integrate their displacement: small-deformation analysis)",
     "viscosity_alpha": "Monaghan's artificial viscosity alpha",
     "viscosity_beta": "Monaghan's artificial viscosity beta",
     "art_stress": "Gray-Monaghan artificial stress epsilon (0 = off)",
