@@ -151,7 +151,7 @@ def strain_map(out, variant):
                    key=lambda f: -float(f.stem.rsplit("_dp", 1)[1]))
     if not files:
         raise SystemExit(f"error: no final states of variant {variant!r} in {out}")
-    fig, axes = plt.subplots(len(files), 1, figsize=(9, 3.3 * len(files)), dpi=100, squeeze=False)
+    fig, axes = plt.subplots(len(files), 1, figsize=(9, 3.3 * len(files)), dpi=70, squeeze=False)
     for ax, f in zip(axes[:, 0], files):
         dp = float(f.stem.rsplit("_dp", 1)[1])
         d = np.load(f)

@@ -70,13 +70,16 @@ def main(argv=None):
     variant = ";".join(f"{k}={v}" for k, v in over.items())
     from taichi_sph import backend, stability
     from taichi_sph.config import RunOptions, SlopeConfig
-    backend.init("cpu", a.threads, a.precision)
     opts = RunOptions(precision=a.precision, progress=False)
     out = Path(a.out)
     table = out / "stability.csv"
     new = not table.exists()
     for dp in [float(d) for d in a.dp.split(",")]:
         for case in a.cases.split(","):
+            # a fresh Taichi runtime per analysis: every trial allocates its solver's fields,
+            # which Taichi frees only on a new init (a process running seven analyses one after
+            # another crashed in the seventh)
+            backend.init("cpu", a.threads, a.precision)
             tag = "_".join(x for x in (variant, "" if a.sides == "roller" or case.endswith(
                 "fos") else "free_field") if x)
             where = out / "stability" / (f"{case}_dp{dp:g}" + (f"_{tag}" if tag else ""))
