@@ -287,3 +287,30 @@ def test_given_capture_skin_at_dp_1_then_the_kept_surface_holds_the_face_the_str
     by = {row["variant"]: row for row in rows}
     assert float(by["default"]["motion_ratio"]) >= 1.0 > float(by["kept"]["motion_ratio"])
     assert float(by["kept"]["skin_max_u_m"]) < 0.01 < float(by["default"]["skin_max_u_m"])
+
+
+# ------------------------------------------------------------------ softened_band.py
+@pytest.mark.slow
+def test_given_a_slope_run_file_then_softened_band_tables_its_band_and_draws_it(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "taichi_sph.cli", "run", "slope_collapse", "--dp", "2",
+                        "--t-settle", "0.2", "--t-end", "1.0", "--frame-dt", "0.5", "--no-render",
+                        "--threads", "2", "--no-progress", "--out", str(tmp_path / "run")],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    run = tmp_path / "run" / "slope_collapse.h5"
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "softened_band.py"), str(run),
+                        "--every", "0.5", "--t", "1", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    cols, rows = read_csv(tmp_path / "o" / "softened_band.csv")
+    assert cols == ["dp", "t", "softened_m2", "plastic_m2", "moved_m2", "off_rigid_m"]
+    assert [float(x["t"]) for x in rows] == pytest.approx([0.0, 0.5, 1.0])
+    for x in rows:
+        assert float(x["dp"]) == 2.0
+        assert all(float(x[k]) >= 0.0 for k in cols[2:])
+    assert (tmp_path / "o" / "softened_band.png").stat().st_size > 10_000
+    bad = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "softened_band.py"),
+                          str(tmp_path / "missing.h5"), "--out", str(tmp_path / "o2")],
+                         capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert [ln for ln in bad.stderr.splitlines() if ln.startswith("error: ")]
