@@ -112,3 +112,26 @@ def test_given_fos_on_the_slope_scene_then_the_kinematics_is_small_unless_named(
     doc = json.loads((tmp_path / "o" / "fos.json").read_text())
     assert doc["kinematics"] == expected and doc["config"]["kinematics"] == expected
     assert doc["capture_stress"] == "kept"
+
+
+@pytest.mark.slow
+def test_given_fos_on_the_shipped_embankment_then_the_bisection_brackets_it_above_bishops(
+        tmp_path):
+    """`taichi-sph fos models/embankment_two_layer.toml --dp 1`: with the particles moving this
+    section had no answer (its spreading slows as it flattens); held, the trials stand below and
+    fail above a bracket 0.02 wide, above Bishop's 1.30 as at every spacing measured (+7.5 / +5.1
+    % at dp 1 / 0.5 m, benchmarks/README.md "Small-deformation analyses"); the 10 % bound is that
+    regression figure with its margin, not a tolerance on the method."""
+    r = subprocess.run([sys.executable, "-m", "taichi_sph.cli", "fos",
+                        str(ROOT / "models" / "embankment_two_layer.toml"), "--dp", "1",
+                        "--threads", "2", "--lower", "0.8", "--upper", "1.8", "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True, cwd=ROOT,
+                       timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads((tmp_path / "o" / "fos.json").read_text())
+    assert doc["kinematics"] == "small" and doc["capture_stress"] == "kept"
+    assert doc["upper"] - doc["lower"] <= 0.02 + 1e-9
+    stands = [t["value"] for t in doc["trials"] if not t["failed"]]
+    fails = [t["value"] for t in doc["trials"] if t["failed"]]
+    assert max(stands) == doc["lower"] and min(fails) == doc["upper"]
+    assert 1.0 < doc["fos"] / doc["lem_fos"] < 1.10, (doc["fos"], doc["lem_fos"])
