@@ -183,9 +183,8 @@ def main(argv=None):
     p.add_argument("--set", default="", help="KEY=VALUE[,KEY=VALUE]: config overrides (TOML values)")
     p.add_argument("--no-decoupled", action="store_true", help="leave the decoupled columns out")
     a = p.parse_args(argv)
-    import tomllib
-    over = {k.strip(): tomllib.loads(f"v = {v}")["v"]
-            for k, v in (kv.split("=", 1) for kv in a.set.split(",") if kv.strip())}
+    from stability_checks import parse_set
+    over = parse_set(a.set)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "newmark_compare.csv"
@@ -231,7 +230,6 @@ def main(argv=None):
             mass = sliding_mass_displacement(res["final"], circle)
             nm = newmark_estimates(cfg, motion)
             if a.no_decoupled:
-                th = th5 = None
                 k_avg = k5 = np.array([np.nan])
                 dec = dec5 = float("nan")
             else:

@@ -103,9 +103,6 @@ def main(argv=None):
         except (TaichiSPHError, KeyError) as e:
             print(f"error: {path}: {e}", file=sys.stderr)
             return 2
-        if "softening" not in run.frames:
-            print(f"error: {path}: no softening field (not the nonlocal law)", file=sys.stderr)
-            return 2
         rows += r
         runs.append((run, dp, er))
         for row in r:

@@ -47,6 +47,12 @@ BRACKETS = {"slope_fos": (1.5, 2.2), "gl_fos": (1.0, 1.8), "emb_fos": (0.8, 1.8)
 PUBLISHED = {"gl_fos": "FE 1.4, Bishop 1.38 (Griffiths & Lane 1999)"}
 
 
+def parse_set(text):
+    """``KEY=VALUE[,KEY=VALUE]`` (TOML values) -> {key: value}: the ``--set`` overrides."""
+    return {k.strip(): tomllib.loads(f"v = {v}")["v"]
+            for k, v in (kv.split("=", 1) for kv in text.split(",") if kv.strip())}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--dp", default="1.0,0.5")
@@ -65,8 +71,7 @@ def main(argv=None):
                    help="the sides of the k_y runs (taichi_sph.stability.run_pseudo_static)")
     a = p.parse_args(argv)
     import dataclasses
-    over = {k.strip(): tomllib.loads(f"v = {v}")["v"]
-            for k, v in (kv.split("=", 1) for kv in a.set.split(",") if kv.strip())}
+    over = parse_set(a.set)
     variant = ";".join(f"{k}={v}" for k, v in over.items())
     from taichi_sph import backend, stability
     from taichi_sph.config import RunOptions, SlopeConfig
@@ -96,7 +101,7 @@ def main(argv=None):
             if over:
                 cfg = dataclasses.replace(cfg, **over)
             # the analyses' surface and kinematics (stability.ANALYSIS) unless --set names them
-            cfg = stability.with_surface(cfg, **stability.analysis_settings(over))
+            cfg = stability.with_analysis(cfg, **stability.analysis_settings(over))
             if a.trial is not None:
                 import time
                 from taichi_sph.scenes.model_2d import downslope

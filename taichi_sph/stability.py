@@ -295,7 +295,7 @@ def _lem(cfg, model):
     return model_2d.lem_section(model, cfg.gravity), s, s
 
 
-def with_surface(cfg, capture_stress, kinematics=None):
+def with_analysis(cfg, capture_stress, kinematics=None):
     """cfg with ``capture_stress`` and ``kinematics`` (None: cfg's own)."""
     over = {k: v for k, v in (("capture_stress", capture_stress), ("kinematics", kinematics))
             if v is not None}
@@ -315,7 +315,7 @@ def factor_of_safety(cfg, opts, out, lower=1.0, upper=3.0, tol=0.01, t_end=8.0, 
     with cfg's numerical settings), with ``capture_stress`` and ``kinematics`` (None: cfg's);
     writes OUT/fos.json and OUT/fos.png."""
     from .reference import limit_equilibrium as lem
-    cfg = with_surface(cfg, capture_stress, kinematics)
+    cfg = with_analysis(cfg, capture_stress, kinematics)
     if not (0 < lower < upper):
         raise ConfigError(f"the F bracket must satisfy 0 < lower < upper, got [{lower}, {upper}]")
     _positive_opt("t_end", t_end)
@@ -352,7 +352,7 @@ def yield_acceleration(cfg, opts, out, lower=0.0, upper=1.0, tol=0.01, ramp=1.0,
     ``sides`` (see :func:`run_pseudo_static`), ``capture_stress`` and ``kinematics`` (None:
     cfg's); writes OUT/yield_acc.json and OUT/yield_acc.png."""
     from .reference import limit_equilibrium as lem
-    cfg = with_surface(cfg, capture_stress, kinematics)
+    cfg = with_analysis(cfg, capture_stress, kinematics)
     if not (0 <= lower < upper):
         raise ConfigError(f"the k bracket must satisfy 0 <= lower < upper, got [{lower}, {upper}]")
     _positive_opt("hold", hold)

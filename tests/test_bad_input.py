@@ -199,3 +199,21 @@ def test_given_an_unknown_scene_via_the_console_script_then_it_exits_non_zero():
     assert r.returncode == 2 and r.stdout == ""
     assert "error: unknown scene 'no_such_scene'; choose one of wave_bar_1d" in r.stderr
     assert "granular_collapse" in r.stderr and "Traceback" not in r.stderr
+
+
+# ------------------------------------------------------------------ the slope's choices by name
+@pytest.mark.parametrize("field,value", [("capture_stress", "none"), ("capture_stress", "traction"),
+                                         ("capture_stress", 1), ("kinematics", "finite"),
+                                         ("kinematics", "Small"), ("kinematics", 0)])
+def test_given_an_unknown_capture_stress_or_kinematics_then_the_config_names_it(field, value):
+    from taichi_sph.config import SlopeConfig
+    with pytest.raises(ConfigError, match=field):
+        SlopeConfig(**{field: value})
+
+
+@pytest.mark.parametrize("flag,value,field", [("--capture-stress", "half", "capture_stress"),
+                                              ("--kinematics", "tiny", "kinematics")])
+def test_given_an_unknown_capture_stress_or_kinematics_then_the_slope_exits_2_naming_it(
+        tmp_path, flag, value, field):
+    failed_clearly(scene("slope_collapse", flag, value, "--out", tmp_path / "o"), field)
+    assert not (tmp_path / "o").exists()

@@ -9,8 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_sph.errors import ConfigError
-
 ROOT = Path(__file__).resolve().parents[1]
 
 # an 8 m, 45 deg face of residual soil (models/cut_slope.toml's) on a rigid base, dp 1 m: the
@@ -75,23 +73,6 @@ def test_given_a_45_degree_face_when_captured_particles_are_stress_free_then_the
     assert ratio >= 1.0, ratio
     half = len(umax) // 2
     assert umax[-1] > 1.5 * umax[half] > 0.01, umax
-
-
-@pytest.mark.parametrize("value", ["none", "traction", 1])
-def test_given_an_unknown_capture_stress_then_the_config_names_it(value):
-    from taichi_sph.config import SlopeConfig
-    with pytest.raises(ConfigError, match="capture_stress"):
-        SlopeConfig(capture_stress=value)
-
-
-def test_given_an_unknown_capture_stress_then_the_slope_exits_2_naming_it(tmp_path):
-    r = subprocess.run([sys.executable, "scenes/slope_collapse.py", "--no-progress",
-                        "--capture-stress", "half", "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert r.returncode == 2, r.stderr
-    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("error: ")]
-    assert len(lines) == 1 and "capture_stress" in lines[0] and "Traceback" not in r.stderr
-    assert not (tmp_path / "o").exists()
 
 
 def test_given_a_face_down_to_the_sections_corner_then_its_surface_starts_there(tmp_path):

@@ -10,8 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_sph.errors import ConfigError
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
@@ -52,30 +50,13 @@ def test_given_small_kinematics_then_the_particles_stay_and_the_displacement_is_
     assert np.linalg.norm(us - ul, axis=1).max() < 0.01 * top
 
 
-@pytest.mark.parametrize("value", ["finite", "Small", 0])
-def test_given_an_unknown_kinematics_then_the_config_names_it(value):
-    from taichi_sph.config import SlopeConfig
-    with pytest.raises(ConfigError, match="kinematics"):
-        SlopeConfig(kinematics=value)
-
-
-def test_given_an_unknown_kinematics_then_the_slope_exits_2_naming_it(tmp_path):
-    r = subprocess.run([sys.executable, "scenes/slope_collapse.py", "--no-progress",
-                        "--kinematics", "tiny", "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert r.returncode == 2, r.stderr
-    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("error: ")]
-    assert len(lines) == 1 and "kinematics" in lines[0] and "Traceback" not in r.stderr
-    assert not (tmp_path / "o").exists()
-
-
 def test_given_the_analyses_then_a_named_field_keeps_the_configurations_value():
     from taichi_sph import stability
     assert stability.analysis_settings(set()) == {"capture_stress": "kept", "kinematics": "small"}
     assert stability.analysis_settings({"kinematics", "dp"}) == {"capture_stress": "kept",
                                                                   "kinematics": None}
     from taichi_sph.config import SlopeConfig
-    c = stability.with_surface(SlopeConfig(), **stability.analysis_settings({"capture_stress"}))
+    c = stability.with_analysis(SlopeConfig(), **stability.analysis_settings({"capture_stress"}))
     assert (c.capture_stress, c.kinematics) == ("zero", "small")
 
 
